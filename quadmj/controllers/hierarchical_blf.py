@@ -1,0 +1,325 @@
+"""The seed paper's velocity-free hierarchical controller, as corrected by CONTROL_SPEC.md.
+
+"A Hierarchical Tracking Controller for Quadrotor Without Linear Velocity Measurements":
+
+* position loop (outer): a tanh nonlinear filter of the position error replaces the velocity
+  (spec 4.1), the virtual control U = -kp tanh(e) - kd tanh(v) + eta_d_ddot + g e3 (4.2, with the
+  tilt/vertical guard), thrust and desired attitude from U (4.3); optional bounded-level x/y form
+  (4.5);
+* command filters for the derivatives a velocity-free controller cannot compute (5.2);
+* attitude loop (inner): backstepping with barrier Lyapunov functions on roll and pitch
+  (5.3-5.6), torque with the corrected signs;
+* allocation with priority thrust > roll/pitch > yaw (6); discrete update order of section 7.
+
+It reads only position, attitude (from the quaternion) and the gyro; it never receives velocity
+and has no oracle channel. Deviations from the spec, and why:
+
+* G_a compensation (6.3) uses the rotor speeds allocated at the previous tick (the spec allows it;
+  |G_a| < 1e-3 N m) instead of a second allocation pass: it halves the allocation cost.
+* V_p (4.4) needs the true velocity error, which this controller cannot know. It reports the
+  velocity-free part ``V_p_potential`` = sum kp ln cosh(e) + (kd/B) ln cosh(v) (bounded-level
+  form: its own potential), and the run adds 0.5 |e_dot|^2 from ground truth for the recording.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+from quadmj.allocation import allocate
+from quadmj.controllers.base import Controller, VehicleParams
+from quadmj.errors import ConfigError, InitialStateError
+from quadmj.rotations import euler_from_quat, log_cosh, second_order_zoh, wrap_angle
+from quadmj.types import Measurement, Reference
+
+_SIGNALS = (
+    ("v", 3),                       # filter output v (4.1), a scaled, lagged velocity error [m/s]
+    ("U", 3),                       # virtual control after the guard [m/s^2]
+    ("attitude_desired", 3),        # phi_d, theta_d (from U), psi_d (raw reference) [rad]
+    ("attitude_commanded", 3),      # phi_c, theta_c, psi_c (command-filter outputs) [rad]
+    ("attitude_error", 3),          # e_phi, e_theta, e_psi [rad]
+    ("alpha", 3),                   # virtual rates alpha (5.5) [rad/s]
+    ("rate_error", 3),              # Omega_e = Omega - alpha [rad/s]
+    ("thrust", 1),                  # T = m_hat |U| [N]
+    ("torque", 3),                  # tau (5.6) [N m]
+    ("V_p_potential", 1),           # velocity-free part of V_p (4.4 / 4.5)
+    ("V_att", 1),                   # V1 + 0.5 Omega_e' I Omega_e (5.7)
+    ("barrier_margin", 2),          # 1 - |e_phi|/kb_phi, 1 - |e_theta|/kb_theta
+    ("force_unsaturated", 4),       # M^-1 (T, tau) before saturation [N]
+    ("saturated", 1),               # 1 when the allocation saturated
+    ("guard", 1),                   # 1 when the U guard (4.2) acted
+)
+
+
+class HierarchicalBLF(Controller):
+    """Velocity-free tanh-filter position loop + BLF backstepping attitude loop (CONTROL_SPEC)."""
+
+    name: ClassVar[str] = "hierarchical_blf"
+    has_barrier: ClassVar[bool] = True
+    signal_names: ClassVar[tuple[str, ...]] = tuple(n for n, _ in _SIGNALS)
+    signal_sizes: ClassVar[tuple[int, ...]] = tuple(s for _, s in _SIGNALS)
+    GAINS: ClassVar[Mapping[str, Any]] = {
+        "A": (40.0, 40.0, 40.0),          # filter gain [1/s] (4.1)
+        "B": (30.0, 30.0, 30.0),          # filter gain [1/s] (4.1)
+        "kp": (160.0, 160.0, 160.0),      # position tanh level/slope [m/s^2] (4.2)
+        "kd": (20.0, 20.0, 20.0),         # damping tanh level [m/s^2] (4.2)
+        "k_phi": 4.0,                     # roll error gain [1/s] (5.5)
+        "k_theta": 8.0,                   # pitch error gain [1/s]
+        "k_psi": 4.0,                     # yaw error gain [1/s]
+        "K_e": (7.0, 7.0, 7.0),           # rate-error gain [N m s] (5.6, sign -)
+        "kb_phi": 0.9,                    # roll barrier width [rad] (5.4)
+        "kb_theta": 0.9,                  # pitch barrier width [rad]
+        "guard": True,                    # apply the U guard (4.2)
+        "tilt_max": 0.5,                  # guard's tilt limit [rad]
+        "uz_min_fraction": 0.2,           # guard's U_z floor, as a fraction of g
+        "deriv": "cf2",                   # roll/pitch derivative source: cf2 | dirty (5.2)
+        "w_cf": 80.0,                     # command filter natural frequency [rad/s]
+        "z_cf": 0.5,                      # command filter damping [-]
+        "w_dd": 100.0,                    # dirty-derivative bandwidth (deriv: dirty) [rad/s]
+        "yaw_ref": "filter",              # filter (prefilter psi_d) | raw (paper's step) (5.2)
+        "w_psi": 4.0,                     # yaw prefilter natural frequency [rad/s]
+        "z_psi": 1.0,                     # yaw prefilter damping [-]
+        "w_a": 50.0,                      # alpha dirty-derivative bandwidth [rad/s]
+        "xy_levels": False,               # bounded-level x/y form (4.5)
+        "Lp": 2.5,                        # its position level [m/s^2]
+        "Ld": 2.5,                        # its damping level [m/s^2]
+        "gyro_compensation": True,        # cancel G_a in the torque (5.6)
+    }
+    CHOICES: ClassVar[Mapping[str, tuple[str, ...]]] = {
+        "deriv": ("cf2", "dirty"),
+        "yaw_ref": ("filter", "raw"),
+    }
+
+    @classmethod
+    def check_gains(cls, gains: Mapping[str, Any]) -> None:
+        if gains["kb_phi"] >= math.pi / 2 or gains["kb_theta"] >= math.pi / 2:
+            raise ConfigError("kb_phi", "barrier widths must be below pi/2 rad")
+        if not 0.0 < gains["tilt_max"] < math.pi / 2:
+            raise ConfigError("tilt_max", f"expected a number in (0, pi/2), got {gains['tilt_max']}")
+        if gains["uz_min_fraction"] >= 1.0:
+            raise ConfigError("uz_min_fraction", "expected a number in (0, 1)")
+
+    def __init__(self, vehicle: VehicleParams, gains: Mapping[str, Any], period: float):
+        super().__init__(vehicle, gains, period)
+        g = self.gains
+        h = self.period
+        self._g = vehicle.gravity
+        self._m = vehicle.mass
+        self._I = vehicle.inertia
+        self._uz_min = g["uz_min_fraction"] * vehicle.gravity
+        self._tan_tilt = math.tan(g["tilt_max"])
+        self._cf_zoh = second_order_zoh(g["w_cf"], g["z_cf"], h)
+        self._psi_zoh = second_order_zoh(g["w_psi"], g["z_psi"], h)
+        self._a_alpha = math.exp(-g["w_a"] * h)
+        self._a_dirty = math.exp(-g["w_dd"] * h)
+        self._state_ready = False
+        self._crossed = False
+        self._signals: tuple[float, ...] = ()
+
+    # ----------------------------------------------------------------------------------------
+    def _U(self, e: tuple[float, float, float], v: tuple[float, float, float],
+           acc_d: tuple[float, float, float]) -> tuple[float, float, float, float, bool]:
+        """Virtual control (4.2 / 4.5) and guard; returns (Ux, Uy, Uz, potential, guard_acted)."""
+        g = self.gains
+        kp, kd, B = g["kp"], g["kd"], g["B"]
+        th = math.tanh
+        U = [0.0, 0.0, 0.0]
+        pot = 0.0
+        for i in range(3):
+            if g["xy_levels"] and i < 2:
+                lp, ld = g["Lp"], g["Ld"]
+                U[i] = -lp * th(kp[i] * e[i] / lp) - ld * th(kd[i] * v[i] / ld) + acc_d[i]
+                pot += (lp * lp / kp[i]) * log_cosh(kp[i] * e[i] / lp) + (
+                    ld * ld / (kd[i] * B[i])
+                ) * log_cosh(kd[i] * v[i] / ld)
+            else:
+                U[i] = -kp[i] * th(e[i]) - kd[i] * th(v[i]) + acc_d[i]
+                pot += kp[i] * log_cosh(e[i]) + (kd[i] / B[i]) * log_cosh(v[i])
+        U[2] += self._g
+        acted = False
+        if g["guard"]:
+            if U[2] < self._uz_min:
+                U[2] = self._uz_min
+                acted = True
+            hxy = math.hypot(U[0], U[1])
+            hmax = U[2] * self._tan_tilt
+            if hxy > hmax:
+                s = hmax / hxy
+                U[0] *= s
+                U[1] *= s
+                acted = True
+        return U[0], U[1], U[2], pot, acted
+
+    @staticmethod
+    def _desired_attitude(ux: float, uy: float, uz: float, psi_c: float) -> tuple[float, float]:
+        n = math.sqrt(ux * ux + uy * uy + uz * uz)
+        cp, sp = math.cos(psi_c), math.sin(psi_c)
+        arg = (ux * sp - uy * cp) / n
+        arg = -1.0 if arg < -1.0 else (1.0 if arg > 1.0 else arg)
+        return math.asin(arg), math.atan2(ux * cp + uy * sp, uz)
+
+    def _alpha(self, ang, omega, e_ang, rates_c) -> tuple[float, float, float]:
+        g = self.gains
+        phi, theta, _ = ang
+        _, q, r = omega
+        e_phi, e_theta, e_psi = e_ang
+        phi_c_dot, theta_c_dot, psi_c_dot = rates_c
+        cf, sf = math.cos(phi), math.sin(phi)
+        ct, tt = math.cos(theta), math.tan(theta)
+        a_p = phi_c_dot - g["k_phi"] * e_phi - sf * tt * q - cf * tt * r
+        a_q = -g["k_theta"] * cf * e_theta + (sf / cf) * r + theta_c_dot / cf
+        a_r = (ct / cf) * (psi_c_dot - (sf / ct) * q - g["k_psi"] * e_psi)
+        return a_p, a_q, a_r
+
+    def _commanded(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """(phi_c, theta_c, psi_c) and their rates as the attitude loop uses them this tick."""
+        if self.gains["deriv"] == "cf2":
+            ang = (self._phi_c[0], self._theta_c[0])
+            rate = (self._phi_c[1], self._theta_c[1])
+        else:
+            ang = (self._phi_d, self._theta_d)
+            w = self.gains["w_dd"]
+            rate = (w * (self._phi_d - self._dx[0]), w * (self._theta_d - self._dx[1]))
+        if self.gains["yaw_ref"] == "filter":
+            psi, psi_rate = self._psi_c
+        else:
+            psi, psi_rate = self._psi_raw, self._psi_raw_rate
+        return (ang[0], ang[1], psi), (rate[0], rate[1], psi_rate)
+
+    # ----------------------------------------------------------------------------------------
+    def reset(self, meas: Measurement, ref: Reference) -> None:
+        """Initial conditions of CONTROL_SPEC 7 and the barrier precondition of 5.4 (Lemma 1)."""
+        g = self.gains
+        p = meas.position
+        e = tuple(p[i] - ref.position[i] for i in range(3))
+        self._qf = [-g["B"][i] * e[i] for i in range(3)]
+        phi, theta, psi = euler_from_quat(meas.quaternion)
+        self._psi_c = [psi, 0.0]
+        self._psi_raw, self._psi_raw_rate = ref.yaw, ref.yaw_rate
+        psi_c0 = psi if g["yaw_ref"] == "filter" else ref.yaw
+        ux, uy, uz, _, _ = self._U(e, (0.0, 0.0, 0.0), ref.acceleration)
+        phi_d, theta_d = self._desired_attitude(ux, uy, uz, psi_c0)
+        self._phi_d, self._theta_d = phi_d, theta_d
+        self._phi_c = [phi_d, 0.0]
+        self._theta_c = [theta_d, 0.0]
+        self._dx = [phi_d, theta_d]
+        self._x_a = (0.0, 0.0, 0.0)
+        self._prev_forces = (self._m * self._g / 4.0,) * 4
+        ang_c, rate_c = self._commanded()
+        e_ang = (phi - ang_c[0], theta - ang_c[1], wrap_angle(psi - ang_c[2]))
+        for _ in range(2):
+            self._x_a = self._alpha((phi, theta, psi), meas.angular_rate, e_ang, rate_c)
+        for name, err, kb in (("roll", e_ang[0], g["kb_phi"]), ("pitch", e_ang[1], g["kb_theta"])):
+            if abs(err) >= kb:
+                raise InitialStateError(
+                    f"initial {name} error {err:+.4f} rad is outside the barrier "
+                    f"|e| < {kb} rad (kb_{'phi' if name == 'roll' else 'theta'}): the paper's "
+                    "Lemma 1 needs the initial error inside the barrier"
+                )
+        self._state_ready = True
+
+    def update(self, meas: Measurement, ref: Reference) -> tuple[float, float, float, float]:
+        """One tick of CONTROL_SPEC section 7."""
+        g = self.gains
+        h = self.period
+        th = math.tanh
+        # 1-2. errors and filter output
+        p = meas.position
+        pd = ref.position
+        e = (p[0] - pd[0], p[1] - pd[1], p[2] - pd[2])
+        B, A = g["B"], g["A"]
+        qf = self._qf
+        v = (qf[0] + B[0] * e[0], qf[1] + B[1] * e[1], qf[2] + B[2] * e[2])
+        # 3-5. virtual control, guard, thrust, desired attitude
+        self._psi_raw, self._psi_raw_rate = ref.yaw, ref.yaw_rate
+        ang_c, rate_c = self._commanded()
+        ux, uy, uz, pot, guard = self._U(e, v, ref.acceleration)
+        thrust = self._m * math.sqrt(ux * ux + uy * uy + uz * uz)
+        phi_d, theta_d = self._desired_attitude(ux, uy, uz, ang_c[2])
+        self._phi_d, self._theta_d = phi_d, theta_d
+        if g["deriv"] == "dirty":
+            ang_c, rate_c = self._commanded()
+        # 6. attitude errors, virtual rates, alpha_dot
+        phi, theta, psi = euler_from_quat(meas.quaternion)
+        om = meas.angular_rate
+        e_phi = phi - ang_c[0]
+        e_theta = theta - ang_c[1]
+        e_psi = wrap_angle(psi - ang_c[2])
+        alpha = self._alpha((phi, theta, psi), om, (e_phi, e_theta, e_psi), rate_c)
+        wa = g["w_a"]
+        xa = self._x_a
+        ad = (wa * (alpha[0] - xa[0]), wa * (alpha[1] - xa[1]), wa * (alpha[2] - xa[2]))
+        # 7. BLF coupling, torque (5.6), allocation (6)
+        kbp2, kbt2 = g["kb_phi"] ** 2, g["kb_theta"] ** 2
+        cf, ct = math.cos(phi), math.cos(theta)
+        dp, dt_ = kbp2 - e_phi * e_phi, kbt2 - e_theta * e_theta
+        self._crossed = dp <= 0.0 or dt_ <= 0.0
+        beta = (e_phi / dp, cf * e_theta / dt_, (cf / ct) * e_psi)
+        ix, iy, iz = self._I
+        pr, qr, rr = om
+        oe = (pr - alpha[0], qr - alpha[1], rr - alpha[2])
+        ke = g["K_e"]
+        # Omega x (I Omega)
+        gx = qr * iz * rr - rr * iy * qr
+        gy = rr * ix * pr - pr * iz * rr
+        gz = pr * iy * qr - qr * ix * pr
+        if g["gyro_compensation"]:
+            vh = self.vehicle
+            ik = 1.0 / vh.thrust_factor
+            f1, f2, f3, f4 = self._prev_forces
+            hr = vh.rotor_inertia * (
+                -math.sqrt(max(f1, 0.0) * ik) + math.sqrt(max(f2, 0.0) * ik)
+                - math.sqrt(max(f3, 0.0) * ik) + math.sqrt(max(f4, 0.0) * ik)
+            )
+            gx += hr * qr
+            gy -= hr * pr
+        tx = gx + ix * ad[0] - ke[0] * oe[0] - beta[0]
+        ty = gy + iy * ad[1] - ke[1] * oe[1] - beta[1]
+        tz = gz + iz * ad[2] - ke[2] * oe[2] - beta[2]
+        vh = self.vehicle
+        forces, raw, sat = allocate(
+            thrust, tx, ty, tz, vh.arm, vh.kappa, vh.force_min, vh.force_max
+        )
+        self._prev_forces = forces
+        # signals of this tick (before the state update)
+        v_att = 0.5 * e_psi * e_psi + 0.5 * math.log(kbp2 / dp if dp > 0 else math.inf) + (
+            0.5 * math.log(kbt2 / dt_ if dt_ > 0 else math.inf)
+        ) + 0.5 * (ix * oe[0] * oe[0] + iy * oe[1] * oe[1] + iz * oe[2] * oe[2])
+        self._signals = (
+            *v, ux, uy, uz, phi_d, theta_d, ref.yaw, *ang_c, e_phi, e_theta, e_psi,
+            *alpha, *oe, thrust, tx, ty, tz, pot, v_att,
+            1.0 - abs(e_phi) / g["kb_phi"], 1.0 - abs(e_theta) / g["kb_theta"],
+            *raw, float(sat), float(guard),
+        )
+        # 8. state update with the inputs held over [t_k, t_k + h)
+        qf[0] -= h * A[0] * th(v[0])
+        qf[1] -= h * A[1] * th(v[1])
+        qf[2] -= h * A[2] * th(v[2])
+        (p11, p12, p21, p22), (g1, g2) = self._cf_zoh
+        x = self._phi_c
+        x[0], x[1] = p11 * x[0] + p12 * x[1] + g1 * phi_d, p21 * x[0] + p22 * x[1] + g2 * phi_d
+        x = self._theta_c
+        x[0], x[1] = (
+            p11 * x[0] + p12 * x[1] + g1 * theta_d,
+            p21 * x[0] + p22 * x[1] + g2 * theta_d,
+        )
+        (p11, p12, p21, p22), (g1, g2) = self._psi_zoh
+        x = self._psi_c
+        yd = ref.yaw
+        x[0], x[1] = p11 * x[0] + p12 * x[1] + g1 * yd, p21 * x[0] + p22 * x[1] + g2 * yd
+        ad_ = self._a_dirty
+        self._dx = [ad_ * self._dx[0] + (1 - ad_) * phi_d, ad_ * self._dx[1] + (1 - ad_) * theta_d]
+        aa = self._a_alpha
+        self._x_a = (
+            aa * xa[0] + (1 - aa) * alpha[0],
+            aa * xa[1] + (1 - aa) * alpha[1],
+            aa * xa[2] + (1 - aa) * alpha[2],
+        )
+        return forces
+
+    def signals(self) -> tuple[float, ...]:
+        return self._signals
+
+    def barrier_crossed(self) -> bool:
+        return self._crossed

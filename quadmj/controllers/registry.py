@@ -1,0 +1,67 @@
+"""Controller registry: built-in controllers plus the ``quadmj.controllers`` entry-point group.
+
+A third-party package adds a controller without touching quadmj by declaring, in its own
+``pyproject.toml``::
+
+    [project.entry-points."quadmj.controllers"]
+    my_controller = "my_package.module:MyController"
+
+and the scenario then says ``controller: {name: my_controller}``. Controllers can also be added at
+run time with :func:`register` (handy in tests and notebooks).
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from importlib.metadata import entry_points
+
+from quadmj.controllers.base import Controller
+from quadmj.errors import ConfigError
+
+GROUP = "quadmj.controllers"
+
+# Built-ins are listed here too so that quadmj works from a source tree without installed metadata.
+_BUILTIN = {
+    "hierarchical_blf": "quadmj.controllers.hierarchical_blf:HierarchicalBLF",
+    "lee_oracle": "quadmj.controllers.lee:LeeOracle",
+    "lee_estimated": "quadmj.controllers.lee:LeeEstimated",
+}
+_runtime: dict[str, type[Controller]] = {}
+
+
+def _targets() -> dict[str, str]:
+    targets = dict(_BUILTIN)
+    for ep in entry_points(group=GROUP):
+        targets.setdefault(ep.name, ep.value)
+    return targets
+
+
+def available() -> list[str]:
+    """Names of every registered controller, sorted."""
+    return sorted(set(_targets()) | set(_runtime))
+
+
+def register(cls: type[Controller], name: str | None = None) -> type[Controller]:
+    """Registers a controller class at run time (usable as a decorator)."""
+    _runtime[name or cls.name] = cls
+    return cls
+
+
+def get(name: str) -> type[Controller]:
+    """The controller class registered as ``name``.
+
+    Raises:
+      ConfigError: (key ``name``) if no controller has that name; the message lists the valid ones.
+    """
+    if name in _runtime:
+        return _runtime[name]
+    target = _targets().get(name)
+    if target is None:
+        raise ConfigError(
+            "name", f"unknown controller {name!r}; available: {', '.join(available())}"
+        )
+    module, _, attr = target.partition(":")
+    cls = getattr(import_module(module), attr)
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        raise ConfigError("name", f"{target} is not a quadmj Controller subclass")
+    return cls

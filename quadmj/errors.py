@@ -1,0 +1,37 @@
+"""Errors that quadmj reports to the user as one line, with exit code 2."""
+
+from __future__ import annotations
+
+
+class ConfigError(ValueError):
+    """A scenario (or command-line override) is malformed, unknown or out of range.
+
+    Args:
+      key: dotted key path inside the document, e.g. ``controller.gains.kp`` ("" for the whole file).
+      message: what is wrong, e.g. ``expected 3 positive numbers, got [-1, 2]``.
+      source: the file the key comes from (``--set`` for command-line overrides), filled in by the
+        loader if the raiser does not know it.
+    """
+
+    def __init__(self, key: str, message: str, source: str | None = None):
+        self.key = key
+        self.message = message
+        self.source = source
+        super().__init__(self.format())
+
+    def format(self) -> str:
+        parts = [p for p in (self.source, self.key) if p]
+        prefix = ": ".join(parts)
+        return f"{prefix}: {self.message}" if prefix else self.message
+
+    def with_source(self, source: str) -> ConfigError:
+        return ConfigError(self.key, self.message, self.source or source)
+
+    def under(self, prefix: str) -> ConfigError:
+        """The same error with ``prefix`` prepended to its key path."""
+        key = f"{prefix}.{self.key}" if self.key else prefix
+        return ConfigError(key, self.message, self.source)
+
+
+class InitialStateError(ValueError):
+    """The initial state violates a controller's precondition (e.g. outside a barrier)."""
