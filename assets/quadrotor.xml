@@ -18,7 +18,8 @@
     rotors 1, 3 spin clockwise seen from above (spin vector -zB): reaction +c w^2 on the body;
     rotors 2, 4 spin counter-clockwise (spin vector +zB):          reaction -c w^2 on the body.
   They are <general> actuators with dyntype="none" (ideal motors, as in the paper); a scenario's
-  motor time constant switches them to dyntype="filterexact" (first-order lag, exact 1 - e^(-t/tau)).
+  motor time constant switches them to a first-order lag (dyntype "filter" under RK4, "filterexact"
+  under the first-order integrators; quadmj.plant explains why), following 1 - e^(-t/tau).
 
   Rotor gyroscopics: the rotors are not separate spinning bodies. quadmj.plant applies the
   gyroscopic torque -Omega x (h_r e3), h_r = Ir(-w1 + w2 - w3 + w4), every physics step through

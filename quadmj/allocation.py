@@ -21,9 +21,7 @@ Forces = tuple[float, float, float, float]
 def mixing_matrix(arm: float, kappa: float) -> np.ndarray:
     """The 4x4 matrix M with (T, tau_x, tau_y, tau_z) = M (f1, f2, f3, f4)."""
     l, k = arm, kappa
-    return np.array(
-        [[1.0, 1.0, 1.0, 1.0], [-l, 0.0, l, 0.0], [0.0, l, 0.0, -l], [k, -k, k, -k]]
-    )
+    return np.array([[1.0, 1.0, 1.0, 1.0], [-l, 0.0, l, 0.0], [0.0, l, 0.0, -l], [k, -k, k, -k]])
 
 
 def _max_scale(base: Forces, dirn: Forces, f_min: float, f_max: float) -> float:

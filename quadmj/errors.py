@@ -7,7 +7,7 @@ class ConfigError(ValueError):
     """A scenario (or command-line override) is malformed, unknown or out of range.
 
     Args:
-      key: dotted key path inside the document, e.g. ``controller.gains.kp`` ("" for the whole file).
+      key: dotted key path inside the document, e.g. ``controller.gains.kp``.
       message: what is wrong, e.g. ``expected 3 positive numbers, got [-1, 2]``.
       source: the file the key comes from (``--set`` for command-line overrides), filled in by the
         loader if the raiser does not know it.

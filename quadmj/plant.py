@@ -111,7 +111,8 @@ def apply_overrides(spec: mujoco.MjSpec, cfg: PlantOverrides, timestep: float) -
       becomes s_k and ctrlrange stays [k_nom w_min^2, k_nom w_max^2].
     * ``drag_factor_scale``: the plant's c; the yaw gear is c_true/k_true.
     * ``rotor_speed_min``/``max``: the rotor speed limits, hence ctrlrange.
-    * ``motor_time_constant`` tau > 0: first-order motor lag, MuJoCo ``filterexact`` dynamics.
+    * ``motor_time_constant`` tau > 0: first-order motor lag as MuJoCo actuator dynamics
+      (``filter`` under RK4, ``filterexact`` otherwise: see the comment below).
     """
     spec.option.timestep = timestep
     spec.option.integrator = INTEGRATORS[cfg.integrator]
@@ -134,10 +135,16 @@ def apply_overrides(spec: mujoco.MjSpec, cfg: PlantOverrides, timestep: float) -
     w_num.data = [w_min, w_max]
     _sync_derived(spec, actuator_gain=cfg.thrust_factor_scale)
     tau = cfg.motor_time_constant
+    # MuJoCo quirk (4.0.1, measured): with RK4, `filterexact` applies its exact one-step update
+    # inside every Runge-Kutta stage and lands 2.5 % low after one step of a 20 ms lag; plain
+    # `filter` (act_dot = (u - act)/tau) is integrated by RK4 itself and matches 1 - e^(-t/tau) to
+    # 1e-8. With the first-order integrators `filterexact` is the exact one.
+    rk4 = cfg.integrator == "RK4"
+    dyn = mujoco.mjtDyn.mjDYN_FILTER if rk4 else mujoco.mjtDyn.mjDYN_FILTEREXACT
     for name in ACTUATORS:
         act = spec.actuator(name)
         if tau > 0.0:
-            act.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
+            act.dyntype = dyn
             act.dynprm[0] = tau
         else:
             act.dyntype = mujoco.mjtDyn.mjDYN_NONE
@@ -243,9 +250,6 @@ class Plant:
         self._ir = self.vehicle.rotor_inertia
         self._gain = gain
         self.layout = SensorLayout(*(self._sensor(name) for name in SENSORS))
-        self._floor_geoms = frozenset(
-            g for g in range(model.ngeom) if model.geom_bodyid[g] != self.body_id
-        )
         self._xfrc = self.data.xfrc_applied[self.body_id]
         self._qfrc_rot = self.data.qfrc_applied[self.dof_adr + 3 : self.dof_adr + 6]
         self.gyro_torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -253,7 +257,9 @@ class Plant:
 
     @classmethod
     def from_file(
-        cls, path: str | Path = DEFAULT_SCENE, overrides: PlantOverrides | None = None,
+        cls,
+        path: str | Path = DEFAULT_SCENE,
+        overrides: PlantOverrides | None = None,
         timestep: float | None = None,
     ) -> Plant:
         """Loads, overrides and compiles a scene."""
@@ -323,8 +329,8 @@ class Plant:
 
     def _update_gyro(self) -> None:
         # Rotor gyroscopics, CONTROL_SPEC 2.2/2.3: tau_g = -Omega x (h_r e3) = h_r (-q, p, 0),
-        # h_r = Ir sum_i s_i w_i with s_i the spin sign along +zB. Free-joint angular dofs are in the
-        # body frame, so the torque is written straight into their qfrc_applied entries.
+        # h_r = Ir sum_i s_i w_i with s_i the spin sign along +zB. Free-joint angular dofs are in
+        # the body frame, so the torque is written straight into their qfrc_applied entries.
         f = self.rotor_forces()
         self.forces = f
         ik = self._inv_k

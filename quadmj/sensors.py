@@ -66,7 +66,9 @@ def steps_per(period: float, dt: float, what: str) -> int:
     """
     n = round(period / dt)
     if n < 0 or abs(n * dt - period) > 1e-9 * max(period, dt):
-        raise ValueError(f"{what} {period!r} s is not an integer multiple of the time step {dt!r} s")
+        raise ValueError(
+            f"{what} {period!r} s is not an integer multiple of the time step {dt!r} s"
+        )
     return int(n)
 
 
@@ -80,7 +82,15 @@ class _Channel:
     """One sensor: sampling, noise, bias and latency for a 3-vector (or a quaternion)."""
 
     __slots__ = (
-        "bias", "delay", "held", "is_quat", "n", "noise", "normals", "period", "walk",
+        "bias",
+        "delay",
+        "held",
+        "is_quat",
+        "n",
+        "noise",
+        "normals",
+        "period",
+        "walk",
     )
 
     def __init__(self, s: SensorSettings, dt: float, is_quat: bool, normals, name: str):
@@ -165,9 +175,7 @@ class SensorLayer:
       rng: the scenario's generator; the only source of randomness here.
     """
 
-    def __init__(
-        self, layout: SensorLayout, settings, dt: float, rng: np.random.Generator
-    ):
+    def __init__(self, layout: SensorLayout, settings, dt: float, rng: np.random.Generator):
         normals = _normals(rng)
         names = ("position", "accelerometer", "gyro", "attitude")
         chans: list[_Channel | None] = []
@@ -179,16 +187,19 @@ class SensorLayer:
         self._chans = tuple(chans)
         self.ideal = all(c is None for c in chans)
         self._slices = tuple(
-            (a, a + n) for a, n in (layout.position, layout.accelerometer, layout.gyro,
-                                    layout.attitude)
+            (a, a + n)
+            for a, n in (layout.position, layout.accelerometer, layout.gyro, layout.attitude)
         )
 
     def measure(self, i: int, t: float, sensordata: np.ndarray) -> Measurement:
         """The measurement at physics step ``i`` (time ``t``), from the exact ``sensordata``."""
         raw = sensordata.tolist()
         (a0, a1), (b0, b1), (c0, c1), (d0, d1) = self._slices
-        p, acc, gyr, att = tuple(raw[a0:a1]), tuple(raw[b0:b1]), tuple(raw[c0:c1]), tuple(
-            raw[d0:d1]
+        p, acc, gyr, att = (
+            tuple(raw[a0:a1]),
+            tuple(raw[b0:b1]),
+            tuple(raw[c0:c1]),
+            tuple(raw[d0:d1]),
         )
         if not self.ideal:
             cp, ca, cg, cq = self._chans

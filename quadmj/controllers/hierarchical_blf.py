@@ -16,6 +16,8 @@ and has no oracle channel. Deviations from the spec, and why:
 
 * G_a compensation (6.3) uses the rotor speeds allocated at the previous tick (the spec allows it;
   |G_a| < 1e-3 N m) instead of a second allocation pass: it halves the allocation cost.
+* The yaw prefilter input is unwrapped onto the branch nearest its state (a heading reference
+  that wraps at +-pi would otherwise command a full turn).
 * V_p (4.4) needs the true velocity error, which this controller cannot know. It reports the
   velocity-free part ``V_p_potential`` = sum kp ln cosh(e) + (kd/B) ln cosh(v) (bounded-level
   form: its own potential), and the run adds 0.5 |e_dot|^2 from ground truth for the recording.
@@ -34,21 +36,21 @@ from quadmj.rotations import euler_from_quat, log_cosh, second_order_zoh, wrap_a
 from quadmj.types import Measurement, Reference
 
 _SIGNALS = (
-    ("v", 3),                       # filter output v (4.1), a scaled, lagged velocity error [m/s]
-    ("U", 3),                       # virtual control after the guard [m/s^2]
-    ("attitude_desired", 3),        # phi_d, theta_d (from U), psi_d (raw reference) [rad]
-    ("attitude_commanded", 3),      # phi_c, theta_c, psi_c (command-filter outputs) [rad]
-    ("attitude_error", 3),          # e_phi, e_theta, e_psi [rad]
-    ("alpha", 3),                   # virtual rates alpha (5.5) [rad/s]
-    ("rate_error", 3),              # Omega_e = Omega - alpha [rad/s]
-    ("thrust", 1),                  # T = m_hat |U| [N]
-    ("torque", 3),                  # tau (5.6) [N m]
-    ("V_p_potential", 1),           # velocity-free part of V_p (4.4 / 4.5)
-    ("V_att", 1),                   # V1 + 0.5 Omega_e' I Omega_e (5.7)
-    ("barrier_margin", 2),          # 1 - |e_phi|/kb_phi, 1 - |e_theta|/kb_theta
-    ("force_unsaturated", 4),       # M^-1 (T, tau) before saturation [N]
-    ("saturated", 1),               # 1 when the allocation saturated
-    ("guard", 1),                   # 1 when the U guard (4.2) acted
+    ("v", 3),  # filter output v (4.1), a scaled, lagged velocity error [m/s]
+    ("U", 3),  # virtual control after the guard [m/s^2]
+    ("attitude_desired", 3),  # phi_d, theta_d (from U), psi_d (raw reference) [rad]
+    ("attitude_commanded", 3),  # phi_c, theta_c, psi_c (command-filter outputs) [rad]
+    ("attitude_error", 3),  # e_phi, e_theta, e_psi [rad]
+    ("alpha", 3),  # virtual rates alpha (5.5) [rad/s]
+    ("rate_error", 3),  # Omega_e = Omega - alpha [rad/s]
+    ("thrust", 1),  # T = m_hat |U| [N]
+    ("torque", 3),  # tau (5.6) [N m]
+    ("V_p_potential", 1),  # velocity-free part of V_p (4.4 / 4.5)
+    ("V_att", 1),  # V1 + 0.5 Omega_e' I Omega_e (5.7)
+    ("barrier_margin", 2),  # 1 - |e_phi|/kb_phi, 1 - |e_theta|/kb_theta
+    ("force_unsaturated", 4),  # M^-1 (T, tau) before saturation [N]
+    ("saturated", 1),  # 1 when the allocation saturated
+    ("guard", 1),  # 1 when the U guard (4.2) acted
 )
 
 
@@ -60,31 +62,31 @@ class HierarchicalBLF(Controller):
     signal_names: ClassVar[tuple[str, ...]] = tuple(n for n, _ in _SIGNALS)
     signal_sizes: ClassVar[tuple[int, ...]] = tuple(s for _, s in _SIGNALS)
     GAINS: ClassVar[Mapping[str, Any]] = {
-        "A": (40.0, 40.0, 40.0),          # filter gain [1/s] (4.1)
-        "B": (30.0, 30.0, 30.0),          # filter gain [1/s] (4.1)
-        "kp": (160.0, 160.0, 160.0),      # position tanh level/slope [m/s^2] (4.2)
-        "kd": (20.0, 20.0, 20.0),         # damping tanh level [m/s^2] (4.2)
-        "k_phi": 4.0,                     # roll error gain [1/s] (5.5)
-        "k_theta": 8.0,                   # pitch error gain [1/s]
-        "k_psi": 4.0,                     # yaw error gain [1/s]
-        "K_e": (7.0, 7.0, 7.0),           # rate-error gain [N m s] (5.6, sign -)
-        "kb_phi": 0.9,                    # roll barrier width [rad] (5.4)
-        "kb_theta": 0.9,                  # pitch barrier width [rad]
-        "guard": True,                    # apply the U guard (4.2)
-        "tilt_max": 0.5,                  # guard's tilt limit [rad]
-        "uz_min_fraction": 0.2,           # guard's U_z floor, as a fraction of g
-        "deriv": "cf2",                   # roll/pitch derivative source: cf2 | dirty (5.2)
-        "w_cf": 80.0,                     # command filter natural frequency [rad/s]
-        "z_cf": 0.5,                      # command filter damping [-]
-        "w_dd": 100.0,                    # dirty-derivative bandwidth (deriv: dirty) [rad/s]
-        "yaw_ref": "filter",              # filter (prefilter psi_d) | raw (paper's step) (5.2)
-        "w_psi": 4.0,                     # yaw prefilter natural frequency [rad/s]
-        "z_psi": 1.0,                     # yaw prefilter damping [-]
-        "w_a": 50.0,                      # alpha dirty-derivative bandwidth [rad/s]
-        "xy_levels": False,               # bounded-level x/y form (4.5)
-        "Lp": 2.5,                        # its position level [m/s^2]
-        "Ld": 2.5,                        # its damping level [m/s^2]
-        "gyro_compensation": True,        # cancel G_a in the torque (5.6)
+        "A": (40.0, 40.0, 40.0),  # filter gain [1/s] (4.1)
+        "B": (30.0, 30.0, 30.0),  # filter gain [1/s] (4.1)
+        "kp": (160.0, 160.0, 160.0),  # position tanh level/slope [m/s^2] (4.2)
+        "kd": (20.0, 20.0, 20.0),  # damping tanh level [m/s^2] (4.2)
+        "k_phi": 4.0,  # roll error gain [1/s] (5.5)
+        "k_theta": 8.0,  # pitch error gain [1/s]
+        "k_psi": 4.0,  # yaw error gain [1/s]
+        "K_e": (7.0, 7.0, 7.0),  # rate-error gain [N m s] (5.6, sign -)
+        "kb_phi": 0.9,  # roll barrier width [rad] (5.4)
+        "kb_theta": 0.9,  # pitch barrier width [rad]
+        "guard": True,  # apply the U guard (4.2)
+        "tilt_max": 0.5,  # guard's tilt limit [rad]
+        "uz_min_fraction": 0.2,  # guard's U_z floor, as a fraction of g
+        "deriv": "cf2",  # roll/pitch derivative source: cf2 | dirty (5.2)
+        "w_cf": 80.0,  # command filter natural frequency [rad/s]
+        "z_cf": 0.5,  # command filter damping [-]
+        "w_dd": 100.0,  # dirty-derivative bandwidth (deriv: dirty) [rad/s]
+        "yaw_ref": "filter",  # filter (prefilter psi_d) | raw (paper's step) (5.2)
+        "w_psi": 4.0,  # yaw prefilter natural frequency [rad/s]
+        "z_psi": 1.0,  # yaw prefilter damping [-]
+        "w_a": 50.0,  # alpha dirty-derivative bandwidth [rad/s]
+        "xy_levels": False,  # bounded-level x/y form (4.5)
+        "Lp": 2.5,  # its position level [m/s^2]
+        "Ld": 2.5,  # its damping level [m/s^2]
+        "gyro_compensation": True,  # cancel G_a in the torque (5.6)
     }
     CHOICES: ClassVar[Mapping[str, tuple[str, ...]]] = {
         "deriv": ("cf2", "dirty"),
@@ -96,7 +98,9 @@ class HierarchicalBLF(Controller):
         if gains["kb_phi"] >= math.pi / 2 or gains["kb_theta"] >= math.pi / 2:
             raise ConfigError("kb_phi", "barrier widths must be below pi/2 rad")
         if not 0.0 < gains["tilt_max"] < math.pi / 2:
-            raise ConfigError("tilt_max", f"expected a number in (0, pi/2), got {gains['tilt_max']}")
+            raise ConfigError(
+                "tilt_max", f"expected a number in (0, pi/2), got {gains['tilt_max']}"
+            )
         if gains["uz_min_fraction"] >= 1.0:
             raise ConfigError("uz_min_fraction", "expected a number in (0, 1)")
 
@@ -118,8 +122,12 @@ class HierarchicalBLF(Controller):
         self._signals: tuple[float, ...] = ()
 
     # ----------------------------------------------------------------------------------------
-    def _U(self, e: tuple[float, float, float], v: tuple[float, float, float],
-           acc_d: tuple[float, float, float]) -> tuple[float, float, float, float, bool]:
+    def _U(
+        self,
+        e: tuple[float, float, float],
+        v: tuple[float, float, float],
+        acc_d: tuple[float, float, float],
+    ) -> tuple[float, float, float, float, bool]:
         """Virtual control (4.2 / 4.5) and guard; returns (Ux, Uy, Uz, potential, guard_acted)."""
         g = self.gains
         kp, kd, B = g["kp"], g["kd"], g["B"]
@@ -269,8 +277,10 @@ class HierarchicalBLF(Controller):
             ik = 1.0 / vh.thrust_factor
             f1, f2, f3, f4 = self._prev_forces
             hr = vh.rotor_inertia * (
-                -math.sqrt(max(f1, 0.0) * ik) + math.sqrt(max(f2, 0.0) * ik)
-                - math.sqrt(max(f3, 0.0) * ik) + math.sqrt(max(f4, 0.0) * ik)
+                -math.sqrt(max(f1, 0.0) * ik)
+                + math.sqrt(max(f2, 0.0) * ik)
+                - math.sqrt(max(f3, 0.0) * ik)
+                + math.sqrt(max(f4, 0.0) * ik)
             )
             gx += hr * qr
             gy -= hr * pr
@@ -283,14 +293,37 @@ class HierarchicalBLF(Controller):
         )
         self._prev_forces = forces
         # signals of this tick (before the state update)
-        v_att = 0.5 * e_psi * e_psi + 0.5 * math.log(kbp2 / dp if dp > 0 else math.inf) + (
-            0.5 * math.log(kbt2 / dt_ if dt_ > 0 else math.inf)
-        ) + 0.5 * (ix * oe[0] * oe[0] + iy * oe[1] * oe[1] + iz * oe[2] * oe[2])
+        v_att = (
+            0.5 * e_psi * e_psi
+            + 0.5 * math.log(kbp2 / dp if dp > 0 else math.inf)
+            + (0.5 * math.log(kbt2 / dt_ if dt_ > 0 else math.inf))
+            + 0.5 * (ix * oe[0] * oe[0] + iy * oe[1] * oe[1] + iz * oe[2] * oe[2])
+        )
         self._signals = (
-            *v, ux, uy, uz, phi_d, theta_d, ref.yaw, *ang_c, e_phi, e_theta, e_psi,
-            *alpha, *oe, thrust, tx, ty, tz, pot, v_att,
-            1.0 - abs(e_phi) / g["kb_phi"], 1.0 - abs(e_theta) / g["kb_theta"],
-            *raw, float(sat), float(guard),
+            *v,
+            ux,
+            uy,
+            uz,
+            phi_d,
+            theta_d,
+            ref.yaw,
+            *ang_c,
+            e_phi,
+            e_theta,
+            e_psi,
+            *alpha,
+            *oe,
+            thrust,
+            tx,
+            ty,
+            tz,
+            pot,
+            v_att,
+            1.0 - abs(e_phi) / g["kb_phi"],
+            1.0 - abs(e_theta) / g["kb_theta"],
+            *raw,
+            float(sat),
+            float(guard),
         )
         # 8. state update with the inputs held over [t_k, t_k + h)
         qf[0] -= h * A[0] * th(v[0])
@@ -306,7 +339,9 @@ class HierarchicalBLF(Controller):
         )
         (p11, p12, p21, p22), (g1, g2) = self._psi_zoh
         x = self._psi_c
-        yd = ref.yaw
+        # Filter the yaw reference on the branch nearest the filter state, so that a heading that
+        # wraps from +pi to -pi is a small step, not a full turn (not in the spec, needed).
+        yd = x[0] + wrap_angle(ref.yaw - x[0])
         x[0], x[1] = p11 * x[0] + p12 * x[1] + g1 * yd, p21 * x[0] + p22 * x[1] + g2 * yd
         ad_ = self._a_dirty
         self._dx = [ad_ * self._dx[0] + (1 - ad_) * phi_d, ad_ * self._dx[1] + (1 - ad_) * theta_d]

@@ -1,0 +1,1063 @@
+"""Scenario files: YAML in, validated, frozen, typed configuration out.
+
+A scenario describes one benchmark run: the plant and its parameter errors, the sensors, the
+disturbances, the initial state, the reference trajectory, the controller and its gains, when to
+stop, and the pass/fail thresholds. The schema, with units and defaults, is documented in
+``docs/scenarios.md``; the defaults themselves live only in the dataclasses below.
+
+Every problem with a scenario raises :class:`~quadmj.errors.ConfigError` whose ``str()`` is one
+line, ``<file name>: <dotted key path>: <problem>``::
+
+    hover.yaml: controller.gains.kp: expected 3 positive numbers, got [-1, 2]
+    --set: duraton: unknown key; valid keys: name, description, duration, ...
+
+Typical use::
+
+    scenario = load_scenario("scenarios/hover.yaml", overrides=["duration=5"])
+    json.dumps(scenario.to_dict())
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import numbers
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import MISSING, dataclass, field, fields
+from pathlib import Path
+from types import MappingProxyType, ModuleType
+from typing import Any
+
+import numpy as np
+import yaml
+
+import quadmj
+from quadmj.errors import ConfigError
+from quadmj.types import Vec3
+
+__all__ = [
+    "CONTROLLER_MODELS",
+    "DEFAULT_MODEL",
+    "INTEGRATORS",
+    "ORACLE_CHANNELS",
+    "OVERRIDE_SOURCE",
+    "SENSOR_NAMES",
+    "ControllerConfig",
+    "InitialState",
+    "PlantConfig",
+    "Scenario",
+    "SensorConfig",
+    "SensorsConfig",
+    "TerminationConfig",
+    "load_scenario",
+    "load_scenario_dict",
+    "parse_yaml",
+]
+
+DEFAULT_MODEL: Path = Path(quadmj.__file__).resolve().parent.parent / "assets" / "scene.xml"
+"""The MJCF scene used when ``plant.model`` is not given."""
+
+INTEGRATORS: tuple[str, ...] = ("RK4", "Euler", "implicitfast", "implicit")
+"""Accepted values of ``plant.integrator`` (MuJoCo's names, case-sensitive)."""
+
+CONTROLLER_MODELS: tuple[str, ...] = ("nominal", "actual")
+"""Accepted values of ``plant.controller_model``."""
+
+SENSOR_NAMES: tuple[str, ...] = ("position", "accelerometer", "gyro", "attitude")
+"""The sensors of ``sensors``, in the order they are documented."""
+
+ORACLE_CHANNELS: tuple[str, ...] = ("velocity",)
+"""Ground-truth channels a scenario may enable in ``controller.oracle``."""
+
+OVERRIDE_SOURCE = "--set"
+"""The source named in errors about command-line overrides."""
+
+TIMESTEP_MIN = 1e-5
+TIMESTEP_MAX = 0.01
+SCALE_MAX = 10.0
+MULTIPLE_RTOL = 1e-9
+"""Relative tolerance when checking that a period is an integer multiple of the timestep."""
+
+# Fields computed by the loader rather than read from the file: not keys of the document, not in
+# to_dict().
+_DERIVED: Mapping[str, bool] = MappingProxyType({"derived": True})
+
+
+def _empty_mapping() -> Mapping[str, Any]:
+    return MappingProxyType({})
+
+
+# --------------------------------------------------------------------------------------------
+# The typed, frozen scenario
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PlantConfig:
+    """The simulated quadrotor and how it differs from the nominal model.
+
+    Attributes:
+      model: absolute path of the MJCF scene (resolved; the default is :data:`DEFAULT_MODEL`).
+      integrator: MuJoCo integrator, one of :data:`INTEGRATORS`.
+      mass_scale: true mass / nominal mass.
+      inertia_scale: true / nominal principal inertia, per body axis (x, y, z).
+      thrust_factor_scale: true / nominal rotor thrust coefficient.
+      drag_factor_scale: true / nominal rotor drag (yaw torque) coefficient.
+      rotor_speed_min: lower rotor speed limit [rad/s]; None = the model's value.
+      rotor_speed_max: upper rotor speed limit [rad/s]; None = the model's value.
+      motor_time_constant: first-order motor lag [s]; 0 = ideal motors.
+      controller_model: which parameters the controller is told: "nominal" (the unmodified
+        MJCF) or "actual" (the scaled plant).
+    """
+
+    model: Path
+    integrator: str = "RK4"
+    mass_scale: float = 1.0
+    inertia_scale: Vec3 = (1.0, 1.0, 1.0)
+    thrust_factor_scale: float = 1.0
+    drag_factor_scale: float = 1.0
+    rotor_speed_min: float | None = None
+    rotor_speed_max: float | None = None
+    motor_time_constant: float = 0.0
+    controller_model: str = "nominal"
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SensorConfig:
+    """One sensor's error model. Units are the sensor's own (m, m/s^2, rad/s, rad).
+
+    Attributes:
+      noise_std: white-noise standard deviation per axis.
+      bias_walk_std: bias random-walk density [units/sqrt(s)].
+      bias_initial_std: standard deviation of the initial bias.
+      rate: sample rate [Hz] with zero-order hold between samples; None = every physics step.
+      latency: measurement delay [s], an integer multiple of the timestep.
+      sample_substeps: derived: physics steps per sample (1 when ``rate`` is None).
+      latency_steps: derived: ``latency`` in physics steps.
+    """
+
+    noise_std: float = 0.0
+    bias_walk_std: float = 0.0
+    bias_initial_std: float = 0.0
+    rate: float | None = None
+    latency: float = 0.0
+    sample_substeps: int = field(default=1, metadata=_DERIVED)
+    latency_steps: int = field(default=0, metadata=_DERIVED)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SensorsConfig:
+    """The four sensors a controller sees (see :class:`quadmj.types.Measurement`).
+
+    Attributes:
+      position: position of the IMU site in W [m].
+      accelerometer: specific force in B [m/s^2].
+      gyro: body rates in B [rad/s].
+      attitude: attitude, small-angle error [rad].
+    """
+
+    position: SensorConfig = field(default_factory=SensorConfig)
+    accelerometer: SensorConfig = field(default_factory=SensorConfig)
+    gyro: SensorConfig = field(default_factory=SensorConfig)
+    attitude: SensorConfig = field(default_factory=SensorConfig)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class InitialState:
+    """The state at t = 0.
+
+    Attributes:
+      position: CoM position in W [m].
+      attitude: roll, pitch, yaw, Z-Y-X Euler angles [rad].
+      velocity: linear velocity in W [m/s].
+      angular_velocity: body rates in B [rad/s].
+    """
+
+    position: Vec3 = (0.0, 0.0, 3.0)
+    attitude: Vec3 = (0.0, 0.0, 0.0)
+    velocity: Vec3 = (0.0, 0.0, 0.0)
+    angular_velocity: Vec3 = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ControllerConfig:
+    """Which controller flies and how.
+
+    Attributes:
+      name: registry name of the controller.
+      gains: the gains as the controller's ``validate_gains`` returned them, read-only (nested
+        mappings are read-only too; lists and arrays became tuples).
+      oracle: enabled ground-truth channels, a subset of :data:`ORACLE_CHANNELS`.
+    """
+
+    name: str = "hierarchical_blf"
+    gains: Mapping[str, Any] = field(default_factory=_empty_mapping)
+    oracle: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TerminationConfig:
+    """When an episode stops early.
+
+    Attributes:
+      fly_away_m: stop when the position error norm exceeds this [m].
+      ground_z: stop when the true CoM height drops below this [m]; None disables the check.
+      check_barrier: stop when the controller reports a crossed barrier.
+    """
+
+    fly_away_m: float = 5.0
+    ground_z: float | None = 0.05
+    check_barrier: bool = True
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Scenario:
+    """A fully validated scenario. Build it with :func:`load_scenario`.
+
+    Attributes:
+      name: scenario name (default: the file stem).
+      description: free text.
+      duration: simulated time [s].
+      timestep: physics step [s].
+      control_period: controller update period [s], an integer multiple of ``timestep``.
+      control_substeps: derived: ``control_period / timestep``.
+      seed: seed of every random stream in the run.
+      plant: the simulated vehicle.
+      sensors: the sensor error models.
+      disturbances: the raw ``disturbances`` mapping, read-only; build it with
+        ``quadmj.disturbances.build_disturbances(scenario.disturbances, timestep, rng)``.
+      initial: the initial state.
+      reference: the raw ``reference`` mapping without ``origin``, read-only; build it with
+        ``quadmj.trajectories.build_trajectory(reference, reference_origin)``.
+      reference_origin: ``reference.origin`` if given, else ``initial.position`` [m].
+      controller: controller name, validated gains and oracle channels.
+      termination: early-stop rules.
+      thresholds: metric name -> limit (a float, or a tuple for vector metrics), read-only.
+      source_path: the scenario file (not compared by ``==``).
+    """
+
+    name: str
+    description: str = ""
+    duration: float
+    timestep: float = 0.001
+    control_period: float
+    control_substeps: int = field(default=1, metadata=_DERIVED)
+    seed: int = 0
+    plant: PlantConfig
+    sensors: SensorsConfig = field(default_factory=SensorsConfig)
+    disturbances: Mapping[str, Any] = field(default_factory=_empty_mapping)
+    initial: InitialState = field(default_factory=InitialState)
+    reference: Mapping[str, Any]
+    reference_origin: Vec3 = field(metadata=_DERIVED)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    termination: TerminationConfig = field(default_factory=TerminationConfig)
+    thresholds: Mapping[str, float | tuple[float, ...]] = field(default_factory=_empty_mapping)
+    source_path: Path = field(compare=False, metadata=_DERIVED)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fully resolved scenario as plain, JSON-serialisable data.
+
+        Every default is filled in, ``plant.model`` is an absolute path and ``reference.origin``
+        is explicit, so ``load_scenario_dict(s.to_dict(), ...) == s``. Derived fields
+        (``control_substeps``, sensor step counts) and ``source_path`` are not included.
+
+        Returns:
+          A dict of str, float, int, bool, None, list and dict only.
+        """
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            if f.metadata.get("derived"):
+                continue
+            value = getattr(self, f.name)
+            if f.name == "reference":
+                out[f.name] = {**_thaw(value), "origin": list(self.reference_origin)}
+            else:
+                out[f.name] = _thaw(value)
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# Public loaders
+# --------------------------------------------------------------------------------------------
+
+
+def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
+    """Read, override and validate a scenario file.
+
+    Args:
+      path: the YAML scenario file.
+      overrides: ``key.path=value`` strings (the CLI's ``--set``), applied in order to the parsed
+        document before validation; ``value`` is parsed as YAML.
+
+    Returns:
+      The validated scenario.
+
+    Raises:
+      ConfigError: the file is missing or unreadable, is not YAML, or any value is wrong. The
+        error's ``str()`` is one line naming the file (or ``--set``), the key and the problem.
+    """
+    path = Path(path)
+    source = path.name or str(path)
+    if not path.exists():
+        raise ConfigError("", "file not found", source)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError("", "could not read file: not UTF-8 text", source) from None
+    except OSError as err:
+        raise ConfigError("", f"could not read file: {err.strerror or err}", source) from None
+    try:
+        doc = parse_yaml(text)
+    except yaml.YAMLError as err:
+        raise _yaml_error(err, source) from None
+    if doc is None:
+        raise ConfigError("", "file is empty; expected a mapping of scenario keys", source)
+    return _load(doc, source, path.parent, overrides)
+
+
+def load_scenario_dict(
+    doc: Mapping[str, Any],
+    source: str,
+    base_dir: Path,
+    overrides: Sequence[str] = (),
+) -> Scenario:
+    """Validate a scenario given as a mapping (e.g. built in code or read from ``to_dict()``).
+
+    Args:
+      doc: the scenario document, as ``yaml.safe_load`` would return it.
+      source: a name for the document, used in error messages and as the default ``name`` (its
+        stem); ``source_path`` becomes ``base_dir / source``.
+      base_dir: directory that a relative ``plant.model`` is resolved against.
+      overrides: ``key.path=value`` strings, as for :func:`load_scenario`.
+
+    Returns:
+      The validated scenario.
+
+    Raises:
+      ConfigError: as for :func:`load_scenario`.
+    """
+    return _load(doc, source, Path(base_dir), overrides)
+
+
+class _SafeLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that reads ``1e-5`` as a float and rejects duplicate keys."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            if (
+                not isinstance(key_node, yaml.ScalarNode)
+                or key_node.tag == "tag:yaml.org,2002:merge"
+            ):
+                continue
+            key = self.construct_object(key_node, deep=True)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+# PyYAML follows YAML 1.1, where a float needs a dot: "1e-5" would be the *string* '1e-5'.
+_SafeLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def parse_yaml(text: str) -> Any:
+    """Parse YAML the way scenario files and ``--set`` values are parsed.
+
+    This is ``yaml.safe_load`` (no arbitrary objects) with two fixes: exponent floats without a
+    dot (``1e-5``) are floats, not strings, and a mapping with a repeated key is an error.
+
+    Args:
+      text: YAML text.
+
+    Returns:
+      The parsed document.
+
+    Raises:
+      yaml.YAMLError: the text is not valid YAML.
+    """
+    return yaml.load(text, Loader=_SafeLoader)  # a SafeLoader subclass: safe
+
+
+# --------------------------------------------------------------------------------------------
+# Error plumbing
+# --------------------------------------------------------------------------------------------
+
+
+class _CrossError(ConfigError):
+    """A ConfigError about a combination of keys; ``related`` decides whether ``--set`` is named."""
+
+    def __init__(self, key: str, message: str, related: Iterable[str]):
+        super().__init__(key, message)
+        self.related = tuple(related)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _yaml_error(err: yaml.YAMLError, source: str) -> ConfigError:
+    mark = getattr(err, "problem_mark", None)
+    problem = getattr(err, "problem", None)
+    context = getattr(err, "context", None)
+    detail = str(err)
+    if problem:
+        detail = f"{context}: {problem}" if context else str(problem)
+    key = f"line {mark.line + 1}" if mark is not None else ""
+    return ConfigError(key, f"could not parse YAML: {_one_line(detail)}", source)
+
+
+def _matches(key: str, paths: Iterable[str]) -> bool:
+    return any(key == p or key.startswith((p + ".", p + "[")) for p in paths)
+
+
+def _finish(err: ConfigError, source: str, overridden: Sequence[str]) -> ConfigError:
+    keys = (err.key, *getattr(err, "related", ()))
+    if err.source:
+        where = err.source
+    elif any(_matches(k, overridden) for k in keys):
+        where = OVERRIDE_SOURCE
+    else:
+        where = source
+    return ConfigError(_one_line(err.key), _one_line(err.message), where)
+
+
+def _load(doc: Any, source: str, base_dir: Path, overrides: Sequence[str]) -> Scenario:
+    if isinstance(overrides, str):  # a lone string would be applied character by character
+        overrides = (overrides,)
+    overridden: list[str] = []
+    try:
+        if not isinstance(doc, Mapping):
+            raise ConfigError(
+                "", f"expected a mapping of scenario keys at the top level, got {_show(doc)}"
+            )
+        raw = _thaw(doc)
+        overridden = _apply_overrides(raw, overrides)
+        return _build(raw, source, base_dir)
+    except ConfigError as err:
+        raise _finish(err, source, overridden) from None
+
+
+# --------------------------------------------------------------------------------------------
+# Overrides
+# --------------------------------------------------------------------------------------------
+
+
+def _apply_overrides(doc: dict[str, Any], overrides: Sequence[str]) -> list[str]:
+    """Apply ``key.path=value`` overrides to ``doc`` in place; return the key paths set."""
+    paths: list[str] = []
+    for item in overrides:
+        if not isinstance(item, str) or "=" not in item:
+            raise ConfigError(
+                "", f"malformed override {_show(item)}: expected key.path=value", OVERRIDE_SOURCE
+            )
+        key, _, text = item.partition("=")
+        parts = [p.strip() for p in key.split(".")]
+        if not all(parts):
+            raise ConfigError(
+                "",
+                f"malformed override {_show(item)}: empty key in key.path=value",
+                OVERRIDE_SOURCE,
+            )
+        key = ".".join(parts)
+        try:
+            value = parse_yaml(text)
+        except yaml.YAMLError as err:
+            detail = _yaml_error(err, OVERRIDE_SOURCE).message
+            raise ConfigError(key, f"value {_show(text)}: {detail}", OVERRIDE_SOURCE) from None
+        node = doc
+        for i, part in enumerate(parts[:-1]):
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            elif not isinstance(child, dict):
+                raise ConfigError(
+                    ".".join(parts[: i + 1]),
+                    f"is {_show(child)}, not a mapping, so {key} cannot be set "
+                    "(list indices are not supported)",
+                    OVERRIDE_SOURCE,
+                )
+            node = child
+        node[parts[-1]] = value
+        paths.append(key)
+    return paths
+
+
+# --------------------------------------------------------------------------------------------
+# Value checkers (raise ConfigError without a source; _load adds it)
+# --------------------------------------------------------------------------------------------
+
+
+def _show(value: Any, limit: int = 60) -> str:
+    """``value`` as YAML-ish text on one line, e.g. ``[-1, 2]``, ``'abc'``, ``null``."""
+    text = _render(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _render(value: Any) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool | np.bool_):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, np.generic):
+        return _render(value.item())
+    if isinstance(value, np.ndarray):
+        return _render(value.tolist())
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{_render(k)}: {_render(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_render(v) for v in value) + "]"
+    return repr(value)
+
+
+def _join(prefix: str, key: Any) -> str:
+    return f"{prefix}.{key}" if prefix else str(key)
+
+
+def _is_number(value: Any) -> bool:
+    return (
+        isinstance(value, numbers.Real)
+        and not isinstance(value, bool | np.bool_)
+        and math.isfinite(value)
+    )
+
+
+def _range_text(
+    lo: float | None, hi: float | None, lo_open: bool, hi_open: bool, noun: str = "a number"
+) -> str:
+    if lo is not None and hi is not None:
+        return f"{noun} in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+    if lo is not None:
+        return f"{noun} {'>' if lo_open else '>='} {lo:g}"
+    if hi is not None:
+        return f"{noun} {'<' if hi_open else '<='} {hi:g}"
+    return noun
+
+
+def _number(
+    value: Any,
+    key: str,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    hi_open: bool = False,
+) -> float:
+    ok = _is_number(value)
+    if ok:
+        v = float(value)
+        if lo is not None and (v <= lo if lo_open else v < lo):
+            ok = False
+        if hi is not None and (v >= hi if hi_open else v > hi):
+            ok = False
+    if not ok:
+        raise ConfigError(
+            key, f"expected {_range_text(lo, hi, lo_open, hi_open)}, got {_show(value)}"
+        )
+    return float(value)
+
+
+def _optional_number(value: Any, key: str, **limits: Any) -> float | None:
+    if value is None:
+        return None
+    try:
+        return _number(value, key, **limits)
+    except ConfigError as err:
+        raise ConfigError(key, err.message.replace("expected ", "expected null or ", 1)) from None
+
+
+def _positive_scale(value: Any, key: str) -> float:
+    return _number(value, key, lo=0.0, hi=SCALE_MAX, lo_open=True)
+
+
+def _integer(value: Any, key: str, *, lo: int = 0) -> int:
+    if (
+        isinstance(value, numbers.Integral)
+        and not isinstance(value, bool | np.bool_)
+        and int(value) >= lo
+    ):
+        return int(value)
+    raise ConfigError(
+        key, f"expected {_range_text(lo, None, False, False, 'an integer')}, got {_show(value)}"
+    )
+
+
+def _string(value: Any, key: str, *, nonempty: bool = False) -> str:
+    if not isinstance(value, str) or (nonempty and not value.strip()):
+        raise ConfigError(
+            key, f"expected {'a non-empty' if nonempty else 'a'} string, got {_show(value)}"
+        )
+    return value
+
+
+def _choice(value: Any, key: str, choices: Sequence[str]) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise ConfigError(key, f"expected one of {', '.join(choices)}, got {_show(value)}")
+    return value
+
+
+def _boolean(value: Any, key: str) -> bool:
+    if not isinstance(value, bool | np.bool_):
+        raise ConfigError(key, f"expected true or false, got {_show(value)}")
+    return bool(value)
+
+
+def _vector(value: Any, key: str, n: int = 3, *, positive: bool = False) -> tuple[float, ...]:
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if (
+        isinstance(value, list | tuple)
+        and len(value) == n
+        and all(_is_number(v) and (not positive or v > 0) for v in value)
+    ):
+        return tuple(float(v) for v in value)
+    raise ConfigError(
+        key, f"expected {n} {'positive ' if positive else ''}numbers, got {_show(value)}"
+    )
+
+
+def _vec3(value: Any, key: str, *, positive: bool = False) -> Vec3:
+    x, y, z = _vector(value, key, 3, positive=positive)
+    return (x, y, z)
+
+
+def _mapping(value: Any, key: str) -> dict[str, Any]:
+    """A section: null means empty; anything else must be a mapping."""
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ConfigError(key, f"expected a mapping, got {_show(value)}")
+    return dict(value)
+
+
+def _schema_keys(cls: type) -> tuple[str, ...]:
+    return tuple(f.name for f in fields(cls) if not f.metadata.get("derived"))
+
+
+def _check_keys(section: Mapping[Any, Any], prefix: str, valid: Sequence[str]) -> None:
+    for k in section:
+        if k not in valid:
+            raise ConfigError(_join(prefix, k), f"unknown key; valid keys: {', '.join(valid)}")
+
+
+def _default(cls: type, name: str) -> Any:
+    for f in fields(cls):
+        if f.name == name:
+            if f.default is not MISSING:
+                return f.default
+            if f.default_factory is not MISSING:
+                return f.default_factory()
+    raise KeyError(f"{cls.__name__}.{name} has no default")  # a bug here, not in the file
+
+
+def _get(section: Mapping[str, Any], cls: type, name: str) -> Any:
+    return section[name] if name in section else _default(cls, name)
+
+
+def _steps(period: float, dt: float) -> int | None:
+    """``period / dt`` if that is an integer (to :data:`MULTIPLE_RTOL`), else None."""
+    n = round(period / dt)
+    return n if abs(period - n * dt) <= MULTIPLE_RTOL * max(period, dt) else None
+
+
+# --------------------------------------------------------------------------------------------
+# Freezing and thawing
+# --------------------------------------------------------------------------------------------
+
+
+def _freeze(value: Any) -> Any:
+    """Read-only deep copy: mappings -> MappingProxyType, lists/arrays -> tuples."""
+    if isinstance(value, Mapping):
+        return MappingProxyType({k: _freeze(v) for k, v in value.items()})
+    if isinstance(value, np.ndarray):
+        return _freeze(value.tolist())
+    if isinstance(value, list | tuple):
+        return tuple(_freeze(v) for v in value)
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _thaw(value: Any) -> Any:
+    """Plain deep copy: mappings -> dict, sequences -> list, Paths -> str, numpy -> Python."""
+    if isinstance(value, Mapping):
+        return {k: _thaw(v) for k, v in value.items()}
+    if hasattr(value, "__dataclass_fields__"):
+        return {
+            f.name: _thaw(getattr(value, f.name))
+            for f in fields(value)
+            if not f.metadata.get("derived")
+        }
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, list | tuple):
+        return [_thaw(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+# --------------------------------------------------------------------------------------------
+# Optional collaborators (used when importable)
+# --------------------------------------------------------------------------------------------
+
+
+def _optional_module(name: str) -> ModuleType | None:
+    """Import ``name``; None only if that module (or a parent package) does not exist."""
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as err:
+        if err.name is not None and (name == err.name or name.startswith(err.name + ".")):
+            return None
+        raise
+
+
+# --------------------------------------------------------------------------------------------
+# Section validators
+# --------------------------------------------------------------------------------------------
+
+
+def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
+    _check_keys(doc, "", _schema_keys(Scenario))
+
+    name = doc.get("name")
+    name = Path(source).stem if name is None else _string(name, "name", nonempty=True)
+    if any(c in name for c in "/\\") or not name.isprintable():
+        raise ConfigError("name", f"must not contain '/', '\\' or control characters: {name!r}")
+    description = doc.get("description")
+    description = "" if description is None else _string(description, "description")
+
+    if "duration" not in doc:
+        raise ConfigError("duration", "required key missing (simulated time in s, > 0)")
+    duration = _number(doc["duration"], "duration", lo=0.0, lo_open=True)
+    dt = _number(_get(doc, Scenario, "timestep"), "timestep", lo=TIMESTEP_MIN, hi=TIMESTEP_MAX)
+
+    period_raw = doc.get("control_period")
+    control_period = (
+        dt if period_raw is None else _number(period_raw, "control_period", lo=0.0, lo_open=True)
+    )
+    substeps = _steps(control_period, dt)
+    if substeps is None or substeps < 1:
+        raise _CrossError(
+            "control_period",
+            f"{control_period:g} s is not an integer multiple (>= 1) of timestep {dt:g} s",
+            ["timestep"],
+        )
+    seed = _integer(_get(doc, Scenario, "seed"), "seed", lo=0)
+
+    plant = _plant(_mapping(doc.get("plant"), "plant"), base_dir)
+    sensors = _sensors(_mapping(doc.get("sensors"), "sensors"), dt)
+    initial = _initial(_mapping(doc.get("initial"), "initial"))
+    termination = _termination(_mapping(doc.get("termination"), "termination"))
+    if termination.ground_z is not None and initial.position[2] <= termination.ground_z:
+        raise _CrossError(
+            "initial.position",
+            f"starts at z = {initial.position[2]:g} m, at or below termination.ground_z = "
+            f"{termination.ground_z:g} m (the episode would end at once)",
+            ["termination.ground_z"],
+        )
+    disturbances = _disturbances(_mapping(doc.get("disturbances"), "disturbances"), dt, seed)
+    reference, origin = _reference(doc.get("reference"), initial.position)
+    controller = _controller(_mapping(doc.get("controller"), "controller"))
+    thresholds = _thresholds(_mapping(doc.get("thresholds"), "thresholds"))
+
+    return Scenario(
+        name=name,
+        description=description,
+        duration=duration,
+        timestep=dt,
+        control_period=control_period,
+        control_substeps=substeps,
+        seed=seed,
+        plant=plant,
+        sensors=sensors,
+        disturbances=disturbances,
+        initial=initial,
+        reference=reference,
+        reference_origin=origin,
+        controller=controller,
+        termination=termination,
+        thresholds=thresholds,
+        source_path=(base_dir / source).resolve(),
+    )
+
+
+def _plant(section: dict[str, Any], base_dir: Path) -> PlantConfig:
+    _check_keys(section, "plant", _schema_keys(PlantConfig))
+    model_raw = section.get("model")
+    if model_raw is None:
+        model = DEFAULT_MODEL
+        if not model.is_file():
+            raise ConfigError("plant.model", f"default model not found: {model}")
+    else:
+        rel = Path(_string(model_raw, "plant.model", nonempty=True)).expanduser()
+        model = (rel if rel.is_absolute() else base_dir / rel).resolve()
+        if not model.is_file():
+            raise ConfigError("plant.model", f"model file not found: {model}")
+
+    inertia_raw = _get(section, PlantConfig, "inertia_scale")
+    if _is_number(inertia_raw) and 0 < inertia_raw <= SCALE_MAX:
+        inertia: Vec3 = (float(inertia_raw),) * 3  # type: ignore[assignment]
+    elif (
+        isinstance(inertia_raw, list | tuple)
+        and len(inertia_raw) == 3
+        and all(_is_number(v) and 0 < v <= SCALE_MAX for v in inertia_raw)
+    ):
+        inertia = _vec3(inertia_raw, "plant.inertia_scale", positive=True)
+    else:
+        raise ConfigError(
+            "plant.inertia_scale",
+            f"expected a number in (0, {SCALE_MAX:g}] or 3 such numbers (x, y, z), got "
+            f"{_show(inertia_raw)}",
+        )
+
+    speed_min = _optional_number(
+        _get(section, PlantConfig, "rotor_speed_min"), "plant.rotor_speed_min", lo=0.0
+    )
+    speed_max = _optional_number(
+        _get(section, PlantConfig, "rotor_speed_max"),
+        "plant.rotor_speed_max",
+        lo=0.0,
+        lo_open=True,
+    )
+    if speed_min is not None and speed_max is not None and speed_max <= speed_min:
+        raise _CrossError(
+            "plant.rotor_speed_max",
+            f"must be greater than plant.rotor_speed_min = {speed_min:g} rad/s, got {speed_max:g}",
+            ["plant.rotor_speed_min"],
+        )
+
+    return PlantConfig(
+        model=model,
+        integrator=_choice(
+            _get(section, PlantConfig, "integrator"), "plant.integrator", INTEGRATORS
+        ),
+        mass_scale=_positive_scale(_get(section, PlantConfig, "mass_scale"), "plant.mass_scale"),
+        inertia_scale=inertia,
+        thrust_factor_scale=_positive_scale(
+            _get(section, PlantConfig, "thrust_factor_scale"), "plant.thrust_factor_scale"
+        ),
+        drag_factor_scale=_positive_scale(
+            _get(section, PlantConfig, "drag_factor_scale"), "plant.drag_factor_scale"
+        ),
+        rotor_speed_min=speed_min,
+        rotor_speed_max=speed_max,
+        motor_time_constant=_number(
+            _get(section, PlantConfig, "motor_time_constant"), "plant.motor_time_constant", lo=0.0
+        ),
+        controller_model=_choice(
+            _get(section, PlantConfig, "controller_model"),
+            "plant.controller_model",
+            CONTROLLER_MODELS,
+        ),
+    )
+
+
+def _sensors(section: dict[str, Any], dt: float) -> SensorsConfig:
+    _check_keys(section, "sensors", _schema_keys(SensorsConfig))
+    return SensorsConfig(
+        **{
+            name: _sensor(_mapping(section.get(name), f"sensors.{name}"), f"sensors.{name}", dt)
+            for name in _schema_keys(SensorsConfig)
+        }
+    )
+
+
+def _sensor(section: dict[str, Any], prefix: str, dt: float) -> SensorConfig:
+    _check_keys(section, prefix, _schema_keys(SensorConfig))
+
+    def std(name: str) -> float:
+        return _number(_get(section, SensorConfig, name), f"{prefix}.{name}", lo=0.0)
+
+    rate = _optional_number(
+        _get(section, SensorConfig, "rate"), f"{prefix}.rate", lo=0.0, lo_open=True
+    )
+    sample_substeps = 1
+    if rate is not None:
+        period = 1.0 / rate
+        n = _steps(period, dt)
+        if n is None or n < 1:
+            too_fast = period < dt
+            raise _CrossError(
+                f"{prefix}.rate",
+                (
+                    f"{rate:g} Hz is faster than the physics rate 1/timestep = {1 / dt:g} Hz"
+                    if too_fast
+                    else f"1/rate = {period:g} s is not an integer multiple of timestep {dt:g} s; "
+                    f"use 1/(n*timestep) Hz, e.g. {1 / dt:g}, {1 / (2 * dt):g}, {1 / (4 * dt):g}"
+                ),
+                ["timestep"],
+            )
+        sample_substeps = n
+
+    latency = _number(_get(section, SensorConfig, "latency"), f"{prefix}.latency", lo=0.0)
+    latency_steps = _steps(latency, dt)
+    if latency_steps is None:
+        raise _CrossError(
+            f"{prefix}.latency",
+            f"{latency:g} s is not an integer multiple of timestep {dt:g} s",
+            ["timestep"],
+        )
+
+    return SensorConfig(
+        noise_std=std("noise_std"),
+        bias_walk_std=std("bias_walk_std"),
+        bias_initial_std=std("bias_initial_std"),
+        rate=rate,
+        latency=latency,
+        sample_substeps=sample_substeps,
+        latency_steps=latency_steps,
+    )
+
+
+def _initial(section: dict[str, Any]) -> InitialState:
+    _check_keys(section, "initial", _schema_keys(InitialState))
+    vec = {
+        name: _vec3(_get(section, InitialState, name), f"initial.{name}")
+        for name in _schema_keys(InitialState)
+    }
+    roll, pitch, _yaw = vec["attitude"]
+    if abs(pitch) >= math.pi / 2:
+        raise ConfigError(
+            "initial.attitude",
+            f"pitch must satisfy |pitch| < pi/2 (Z-Y-X Euler singularity), got {pitch:g}",
+        )
+    if abs(roll) > math.pi:
+        raise ConfigError("initial.attitude", f"roll must satisfy |roll| <= pi, got {roll:g}")
+    return InitialState(**vec)
+
+
+def _termination(section: dict[str, Any]) -> TerminationConfig:
+    _check_keys(section, "termination", _schema_keys(TerminationConfig))
+    return TerminationConfig(
+        fly_away_m=_number(
+            _get(section, TerminationConfig, "fly_away_m"),
+            "termination.fly_away_m",
+            lo=0.0,
+            lo_open=True,
+        ),
+        ground_z=_optional_number(
+            _get(section, TerminationConfig, "ground_z"), "termination.ground_z"
+        ),
+        check_barrier=_boolean(
+            _get(section, TerminationConfig, "check_barrier"), "termination.check_barrier"
+        ),
+    )
+
+
+def _disturbances(section: dict[str, Any], dt: float, seed: int) -> Mapping[str, Any]:
+    module = _optional_module("quadmj.disturbances")
+    if module is not None:
+        try:
+            module.build_disturbances(_thaw(section), dt, np.random.default_rng(seed))
+        except ConfigError as err:
+            raise err.under("disturbances") from None
+    return _freeze(section)
+
+
+def _reference(raw: Any, initial_position: Vec3) -> tuple[Mapping[str, Any], Vec3]:
+    if raw is None:
+        raise ConfigError("reference", "required section missing (e.g. reference: {type: paper})")
+    section = _mapping(raw, "reference")
+    origin_raw = section.pop("origin", None)
+    origin = initial_position if origin_raw is None else _vec3(origin_raw, "reference.origin")
+    module = _optional_module("quadmj.trajectories")
+    if module is not None:
+        try:
+            module.build_trajectory(_thaw(section), origin)
+        except ConfigError as err:
+            raise err.under("reference") from None
+    return _freeze(section), origin
+
+
+def _controller(section: dict[str, Any]) -> ControllerConfig:
+    _check_keys(section, "controller", _schema_keys(ControllerConfig))
+    name = _string(_get(section, ControllerConfig, "name"), "controller.name", nonempty=True)
+    gains_raw = _mapping(section.get("gains"), "controller.gains")
+    gains: Any = gains_raw
+    cls: Any = None
+    registry = _optional_module("quadmj.controllers.registry")
+    if registry is not None:
+        available = list(registry.available())
+        if name not in available:
+            raise ConfigError(
+                "controller.name",
+                f"unknown controller {name!r}; available: {', '.join(sorted(available))}",
+            )
+        try:
+            cls = registry.get(name)
+        except ConfigError as err:
+            raise err.under("controller") from None
+        except ImportError as err:  # a registered plugin whose module is missing or broken
+            raise ConfigError(
+                "controller.name", f"controller {name!r} could not be imported: {err}"
+            ) from err
+        try:
+            gains = cls.validate_gains(_thaw(gains_raw))
+        except ConfigError as err:
+            raise err.under("controller.gains") from None
+
+    oracle_raw = _get(section, ControllerConfig, "oracle")
+    oracle_raw = [] if oracle_raw is None else oracle_raw
+    if not isinstance(oracle_raw, list | tuple):
+        raise ConfigError(
+            "controller.oracle",
+            f"expected a list of oracle channels ({', '.join(ORACLE_CHANNELS)}), got "
+            f"{_show(oracle_raw)}",
+        )
+    for channel in oracle_raw:
+        if channel not in ORACLE_CHANNELS:
+            raise ConfigError(
+                "controller.oracle",
+                f"unknown oracle channel {_show(channel)}; available: {', '.join(ORACLE_CHANNELS)}",
+            )
+    if len(set(oracle_raw)) != len(oracle_raw):
+        raise ConfigError("controller.oracle", f"repeated channel in {_show(oracle_raw)}")
+
+    if cls is not None:
+        uses = tuple(getattr(cls, "oracle_channels", ()))
+        needed = [c for c in uses if c not in oracle_raw]
+        if needed:
+            raise _CrossError(
+                "controller.oracle",
+                f"controller {name!r} reads ground truth through oracle channel(s) "
+                f"{', '.join(needed)}; enable them with controller.oracle: [{', '.join(needed)}] "
+                "(results are then marked uses_velocity: true)",
+                ["controller.name"],
+            )
+        extra = [c for c in oracle_raw if c not in uses]
+        if extra:
+            raise _CrossError(
+                "controller.oracle",
+                f"controller {name!r} uses no oracle channel {', '.join(extra)}; remove it",
+                ["controller.name"],
+            )
+    return ControllerConfig(name=name, gains=_freeze(gains), oracle=tuple(oracle_raw))
+
+
+def _thresholds(section: dict[str, Any]) -> Mapping[str, float | tuple[float, ...]]:
+    metrics = _optional_module("quadmj.metrics")
+    known = getattr(metrics, "KNOWN_METRICS", None) if metrics is not None else None
+    out: dict[str, float | tuple[float, ...]] = {}
+    for name, limit in section.items():
+        key = _join("thresholds", name)
+        if known is not None and name not in known:
+            raise ConfigError(key, f"unknown metric; known metrics: {', '.join(sorted(known))}")
+        if _is_number(limit):
+            out[name] = float(limit)
+        elif isinstance(limit, list | tuple) and limit and all(_is_number(v) for v in limit):
+            out[name] = tuple(float(v) for v in limit)
+        else:
+            raise ConfigError(key, f"expected a number or a list of numbers, got {_show(limit)}")
+    return MappingProxyType(out)

@@ -1,0 +1,451 @@
+"""The run loop: scenario in, :class:`~quadmj.episode.Episode` and metrics out (the Python API).
+
+What is sampled when (physics step i, time t_i = i dt, state x_i):
+
+1. reference r_i = trajectory(t_i); measurement y_i from the sensors of x_i (after noise, rate
+   and latency);
+2. on control ticks (i a multiple of the controller's substeps) the controller maps (y_i, r_i) to
+   rotor thrust commands u_i, held until the next tick (zero-order hold); otherwise u_i = u_{i-1};
+3. the disturbance wrench w_i = disturbance(t_i) and the gyroscopic torque (from x_i's body rates
+   and the rotor forces of u_i) are held over [t_i, t_i + dt);
+4. row i of the episode is recorded: x_i, r_i, y_i, u_i, w_i and the controller's signals;
+5. the physics advances to x_{i+1}; termination is checked on x_{i+1}.
+
+Only this module and :mod:`quadmj.plant` handle ``MjData``. A controller gets ``Measurement`` and
+``Reference`` tuples and, when the scenario enables the oracle channel, an ``Oracle``.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from quadmj import __version__
+from quadmj.controllers import registry
+from quadmj.controllers.base import Controller, VehicleParams
+from quadmj.disturbances import build_disturbances
+from quadmj.episode import Episode
+from quadmj.errors import ConfigError, InitialStateError
+from quadmj.metrics import compute_metrics, evaluate_thresholds
+from quadmj.plant import Plant, apply_overrides, load_spec, vehicle_params
+from quadmj.rotations import euler_from_quat, quat_from_euler
+from quadmj.scenario import Scenario
+from quadmj.sensors import SensorLayer
+from quadmj.trajectories import build_trajectory
+from quadmj.types import Oracle
+
+
+class Termination(enum.Enum):
+    """Why a run ended. ``COMPLETED`` is the only normal end."""
+
+    COMPLETED = "completed"
+    NON_FINITE = "non_finite"
+    FLY_AWAY = "fly_away"
+    GROUND_CONTACT = "ground_contact"
+    BARRIER_CROSSED = "barrier_crossed"
+
+    @property
+    def early(self) -> bool:
+        return self is not Termination.COMPLETED
+
+
+_MESSAGES = {
+    Termination.COMPLETED: "completed the scenario",
+    Termination.NON_FINITE: "the state became non-finite (diverged)",
+    Termination.FLY_AWAY: "position error exceeded the fly-away bound",
+    Termination.GROUND_CONTACT: "the vehicle touched the ground",
+    Termination.BARRIER_CROSSED: "an attitude error crossed the controller's barrier",
+}
+
+
+@dataclass
+class Result:
+    """Everything a run produced.
+
+    Attributes:
+      scenario: the resolved scenario.
+      episode: the recorded arrays (up to an early stop).
+      metrics: metric name -> value.
+      violations: the thresholds that failed (rows of :func:`quadmj.metrics.evaluate_thresholds`).
+      checks: every threshold row, passed or not.
+      termination: why the run ended, and the message.
+      passed: all thresholds met and the run completed.
+      wall_s: wall time of the run loop [s]; startup_s: building and compiling before it [s].
+    """
+
+    scenario: Scenario
+    episode: Episode
+    metrics: dict[str, Any]
+    checks: list[dict[str, Any]]
+    termination: Termination
+    message: str
+    wall_s: float
+    startup_s: float
+    violations: list[dict[str, Any]] = field(default_factory=list)
+    model: Any = None  # the compiled MjModel (for drawing the vehicle in the recording)
+
+    @property
+    def passed(self) -> bool:
+        return not self.termination.early and not self.violations
+
+    @property
+    def exit_code(self) -> int:
+        return 0 if self.passed else 1
+
+    def to_json(self) -> dict[str, Any]:
+        """The documented ``<name>.metrics.json`` document (docs/metrics.md)."""
+        return {
+            "scenario": self.scenario.name,
+            "passed": self.passed,
+            "termination": {
+                "reason": self.termination.value,
+                "message": self.message,
+                "time_s": self.metrics.get("simulated_time_s"),
+            },
+            "metrics": self.metrics,
+            "thresholds": {
+                k: list(v) if isinstance(v, tuple) else v
+                for k, v in self.scenario.thresholds.items()
+            },
+            "checks": self.checks,
+            "violations": self.violations,
+            "seed": self.scenario.seed,
+            "controller": self.scenario.controller.name,
+            "uses_velocity": self.metrics.get("uses_velocity", False),
+            "versions": self.episode.meta.get("versions", {}),
+        }
+
+
+def git_commit() -> str | None:
+    """The repository's HEAD commit, if quadmj runs from a git checkout (None otherwise)."""
+    import subprocess
+
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None if out.returncode == 0 else None
+
+
+def versions() -> dict[str, Any]:
+    import rerun
+
+    return {
+        "quadmj": __version__,
+        "mujoco": mujoco.__version__,
+        "rerun": rerun.__version__,
+        "numpy": np.__version__,
+        "python": sys.version.split()[0],
+        "git_commit": git_commit(),
+    }
+
+
+@dataclass
+class Setup:
+    """A scenario turned into live objects, ready to run (see :func:`build`)."""
+
+    scenario: Scenario
+    plant: Plant
+    nominal: VehicleParams
+    controller: Controller
+    trajectory: Any
+    disturbances: Any
+    sensors: SensorLayer
+    initial_quaternion: tuple[float, float, float, float]
+
+
+def build(scenario: Scenario) -> Setup:
+    """Compiles the plant, the nominal model, the controller, reference, disturbances, sensors.
+
+    Raises:
+      ConfigError: for inconsistent settings found only now (e.g. an oracle channel missing).
+    """
+    spec = load_spec(scenario.plant.model)
+    nominal = vehicle_params(spec.compile())
+    apply_overrides(spec, scenario.plant, scenario.timestep)
+    try:
+        model = spec.compile()
+    except ValueError as exc:  # e.g. scaled inertia that violates the triangle inequality
+        raise ConfigError("plant", f"the overridden model does not compile: {exc}") from exc
+    plant = Plant(model)
+    told = plant.vehicle if scenario.plant.controller_model == "actual" else nominal
+    cls = registry.get(scenario.controller.name)
+    missing = [c for c in cls.oracle_channels if c not in scenario.controller.oracle]
+    if missing:
+        raise ConfigError(
+            "controller.oracle",
+            f"controller '{cls.name}' needs the oracle channel(s) {', '.join(missing)}; enable "
+            f"them explicitly with `oracle: [{', '.join(missing)}]` (results are then marked "
+            "uses_velocity: true)",
+        )
+    extra = [c for c in scenario.controller.oracle if c not in cls.oracle_channels]
+    if extra:
+        raise ConfigError(
+            "controller.oracle",
+            f"controller '{cls.name}' uses no oracle channel {', '.join(extra)}; remove it",
+        )
+    gains = cls.validate_gains(dict(scenario.controller.gains))
+    controller = cls(told, gains, scenario.control_period)
+    # One seed, independent streams: adding a disturbance does not change the sensor noise.
+    sensor_seed, disturbance_seed = np.random.SeedSequence(scenario.seed).spawn(2)
+    trajectory = build_trajectory(dict(scenario.reference), scenario.reference_origin)
+    disturbances = build_disturbances(
+        dict(scenario.disturbances), scenario.timestep, np.random.default_rng(disturbance_seed)
+    )
+    sensors = SensorLayer(
+        plant.layout, scenario.sensors, scenario.timestep, np.random.default_rng(sensor_seed)
+    )
+    quat = quat_from_euler(*scenario.initial.attitude)
+    return Setup(scenario, plant, nominal, controller, trajectory, disturbances, sensors, quat)
+
+
+ProgressFn = Callable[[float], None]
+
+
+def _progress_bar(total_s: float) -> tuple[ProgressFn, Callable[[], None]] | None:
+    """A tiny stderr progress bar, only when stderr is a terminal."""
+    if not sys.stderr.isatty():
+        return None
+    width = 30
+
+    def show(t: float) -> None:
+        frac = min(t / total_s, 1.0) if total_s > 0 else 1.0
+        n = int(frac * width)
+        sys.stderr.write(f"\r  [{'#' * n}{'.' * (width - n)}] {t:7.2f}/{total_s:.2f} s sim")
+        sys.stderr.flush()
+
+    def done() -> None:
+        sys.stderr.write("\r" + " " * (width + 40) + "\r")
+        sys.stderr.flush()
+
+    return show, done
+
+
+def run(scenario: Scenario, progress: bool | None = None) -> Result:
+    """Runs a scenario to completion or to an early stop and scores it.
+
+    Args:
+      scenario: a validated scenario (``quadmj.scenario.load_scenario``).
+      progress: show a progress bar on stderr (default: when stderr is a terminal and the run is
+        expected to take more than about two seconds).
+
+    Raises:
+      ConfigError, InitialStateError: bad input found while building (nothing has run yet).
+    """
+    t_start = time.perf_counter()
+    setup = build(scenario)
+    sc = scenario
+    plant, ctrl, traj, dist, sens = (
+        setup.plant,
+        setup.controller,
+        setup.trajectory,
+        setup.disturbances,
+        setup.sensors,
+    )
+    dt = sc.timestep
+    n_steps = round(sc.duration / dt)
+    sub = sc.control_substeps
+    init = sc.initial
+    plant.reset(init.position, setup.initial_quaternion, init.velocity, init.angular_velocity)
+    d = plant.data
+    qa, va = plant.qpos_adr, plant.dof_adr
+    ref = traj.sample(0.0)
+    meas = sens.measure(0, 0.0, d.sensordata)
+    oracle_on = "velocity" in ctrl.oracle_channels
+    if oracle_on:
+        ctrl.observe_oracle(Oracle(tuple(d.qvel[va : va + 3].tolist())))
+    ctrl.reset(meas, ref)
+    startup_s = time.perf_counter() - t_start
+
+    # Row buffers: lists of tuples, converted to float64 arrays once at the end.
+    r_state: list[tuple] = []  # qpos(7) + qvel(6)
+    r_ref: list[tuple] = []
+    r_meas: list[tuple] = []
+    r_cmd: list[tuple] = []
+    r_force: list[tuple] = []
+    r_dist: list[tuple] = []
+    r_gyro: list[tuple] = []
+    r_sig: list[tuple] = []
+    ticks_ns: list[int] = []
+    tick_rows: list[int] = []
+    fly = sc.termination.fly_away_m
+    fly2 = fly * fly
+    ground = sc.termination.ground_z
+    check_barrier = sc.termination.check_barrier and ctrl.has_barrier
+    dist_zero = dist.is_zero
+    zero3 = (0.0, 0.0, 0.0)
+    no_wrench = (zero3, zero3)
+    cmd = (0.0, 0.0, 0.0, 0.0)
+    sig: tuple = ()
+    reason = Termination.COMPLETED
+    bar = _progress_bar(sc.duration) if progress is not False else None
+    if progress is None and bar is not None and sc.duration < 2.0:
+        bar = None
+    perf = time.perf_counter_ns
+    qslice = slice(qa, qa + 7)
+    vslice = slice(va, va + 6)
+    t_loop = time.perf_counter()
+    i = 0
+    for i in range(n_steps):
+        t = i * dt
+        if i:
+            ref = traj.sample(t)
+            meas = sens.measure(i, t, d.sensordata)
+        if i % sub == 0:
+            if oracle_on:
+                ctrl.observe_oracle(Oracle(tuple(d.qvel[va : va + 3].tolist())))
+            t0 = perf()
+            cmd = ctrl.update(meas, ref)
+            ticks_ns.append(perf() - t0)
+            tick_rows.append(i)
+            sig = ctrl.signals()
+        wrench = no_wrench if dist_zero else dist.sample(t)
+        plant.set_controls(cmd)
+        plant.set_disturbance(*wrench)
+        r_state.append((*d.qpos[qslice].tolist(), *d.qvel[vslice].tolist()))
+        r_ref.append((*ref.position, *ref.velocity, *ref.acceleration, ref.yaw))
+        r_meas.append((*meas.position, *meas.specific_force, *meas.angular_rate, *meas.quaternion))
+        r_cmd.append(cmd)
+        r_force.append(plant.forces)
+        r_dist.append((*wrench[0], *wrench[1]))
+        r_gyro.append(plant.gyro_torque)
+        r_sig.append(sig)
+        if check_barrier and ctrl.barrier_crossed():
+            reason = Termination.BARRIER_CROSSED
+            break
+        plant.step()
+        x, y, z = d.qpos[qa], d.qpos[qa + 1], d.qpos[qa + 2]
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            reason = Termination.NON_FINITE
+            break
+        p = ref.position
+        ex, ey, ez = x - p[0], y - p[1], z - p[2]
+        if ex * ex + ey * ey + ez * ez > fly2:
+            reason = Termination.FLY_AWAY
+            break
+        if ground is not None and (z < ground or (d.ncon and plant.floor_contact())):
+            reason = Termination.GROUND_CONTACT
+            break
+        if bar is not None and i % 2000 == 0:
+            bar[0](t)
+    wall_s = time.perf_counter() - t_loop
+    if bar is not None:
+        bar[1]()
+    sim_time = len(r_state) * dt
+    episode = _episode(setup, r_state, r_ref, r_meas, r_cmd, r_force, r_dist, r_gyro, r_sig)
+    episode.meta.update(
+        {
+            "simulated_time_s": sim_time,
+            "tick_rows": [j for j in tick_rows if j < len(episode)],
+            "termination": {"reason": reason.value, "message": _MESSAGES[reason]},
+        }
+    )
+    metrics = compute_metrics(
+        episode,
+        position_steps=traj.path.step_times,
+        yaw_steps=traj.yaw_law.step_times,
+        tick_ns=np.asarray(ticks_ns),
+        wall_s=wall_s,
+        hover_force=plant.vehicle.mass * plant.vehicle.gravity / 4.0,
+        uses_velocity=ctrl.uses_velocity,
+    )
+    checks = evaluate_thresholds(metrics, sc.thresholds)
+    violations = [c for c in checks if not c["passed"]]
+    msg = _MESSAGES[reason]
+    if reason.early:
+        msg = f"{msg} at t = {sim_time:.3f} s"
+    episode.meta["metrics"] = metrics
+    episode.meta["termination"]["message"] = msg
+    return Result(
+        sc, episode, metrics, checks, reason, msg, wall_s, startup_s, violations, plant.model
+    )
+
+
+def _episode(
+    setup: Setup, r_state, r_ref, r_meas, r_cmd, r_force, r_dist, r_gyro, r_sig
+) -> Episode:
+    sc = setup.scenario
+    plant = setup.plant
+    ctrl = setup.controller
+    n = len(r_state)
+    dt = sc.timestep
+    t = np.arange(n, dtype=float) * dt
+
+    def arr(rows: list[tuple], k: int) -> np.ndarray:
+        return np.asarray(rows, dtype=float).reshape(n, k)
+
+    state = arr(r_state, 13)
+    refs = arr(r_ref, 10)
+    meas = arr(r_meas, 13)
+    s: dict[str, np.ndarray] = {}
+    s["truth/position"] = state[:, 0:3]
+    s["truth/quaternion"] = state[:, 3:7]
+    s["truth/velocity"] = state[:, 7:10]
+    s["truth/angular_velocity"] = state[:, 10:13]
+    s["truth/euler"] = np.array([euler_from_quat(q) for q in state[:, 3:7].tolist()]).reshape(n, 3)
+    s["reference/position"] = refs[:, 0:3]
+    s["reference/velocity"] = refs[:, 3:6]
+    s["reference/acceleration"] = refs[:, 6:9]
+    s["reference/yaw"] = refs[:, 9]
+    s["measurement/position"] = meas[:, 0:3]
+    s["measurement/specific_force"] = meas[:, 3:6]
+    s["measurement/angular_rate"] = meas[:, 6:9]
+    s["measurement/quaternion"] = meas[:, 9:13]
+    s["error/position"] = s["truth/position"] - s["reference/position"]
+    cmd = arr(r_cmd, 4)
+    force = arr(r_force, 4)
+    s["rotor/command"] = cmd
+    s["rotor/force"] = force
+    vh = plant.vehicle
+    s["rotor/speed"] = np.sqrt(np.maximum(force, 0.0) / vh.thrust_factor)
+    lo, hi = plant.model.actuator_ctrlrange[0]
+    tol = 1e-9 * max(abs(hi), 1.0)
+    s["rotor/saturated"] = np.any((cmd <= lo + tol) | (cmd >= hi - tol), axis=1).astype(float)
+    wr = arr(r_dist, 6)
+    s["disturbance/force"] = wr[:, 0:3]
+    s["disturbance/torque"] = wr[:, 3:6]
+    s["plant/gyroscopic_torque"] = arr(r_gyro, 3)
+    width = sum(ctrl.signal_sizes)
+    if width and n:
+        sig = arr(r_sig, width)
+        col = 0
+        for name, size in zip(ctrl.signal_names, ctrl.signal_sizes, strict=True):
+            s[f"controller/{name}"] = sig[:, col] if size == 1 else sig[:, col : col + size]
+            col += size
+        if "V_p_potential" in ctrl.signal_names:
+            # V_p (CONTROL_SPEC 4.4) = kinetic part from ground truth + the controller's potential
+            de = s["truth/velocity"] - s["reference/velocity"]
+            s["controller/V_p"] = 0.5 * np.sum(de**2, axis=1) + s["controller/V_p_potential"]
+    meta: dict[str, Any] = {
+        "scenario": sc.to_dict(),
+        "seed": sc.seed,
+        "controller": ctrl.name,
+        "uses_velocity": ctrl.uses_velocity,
+        "versions": versions(),
+        "timestep": dt,
+        "rotor_speed_limits": [vh.rotor_speed_min, vh.rotor_speed_max],
+        "hover_force_n": vh.mass * vh.gravity / 4.0,
+    }
+    if ctrl.has_barrier:
+        g = ctrl.gains
+        meta["barrier_widths"] = {"roll": g.get("kb_phi"), "pitch": g.get("kb_theta")}
+    return Episode(sc.name, t, s, meta)
+
+
+__all__ = ["InitialStateError", "Result", "Termination", "build", "run"]

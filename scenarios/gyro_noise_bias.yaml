@@ -1,0 +1,21 @@
+name: gyro_noise_bias
+description: >
+  Gyro with 0.01 rad/s white noise, a 0.005 rad/s initial bias per axis and a 1e-4 rad/s/sqrt(s)
+  bias walk, plus 1 mrad attitude noise, on a hover with a 1 m x step (10 s). The rate loop
+  feeds the gyro through K_e = 7 N m s, so noise shows in the rotor speeds; an uncompensated
+  bias is a constant torque the attitude loop's proportional action must hold. Expect millimetre
+  errors.
+duration: 10.0
+seed: 3
+initial:
+  position: [0.0, 0.0, 2.0]
+reference:
+  type: min_jerk_step
+  params: {end: [1.0, 0.0, 0.0], t0: 1.0, duration: 2.0}
+sensors:
+  gyro: {noise_std: 0.01, bias_initial_std: 0.005, bias_walk_std: 1.0e-4}
+  attitude: {noise_std: 1.0e-3}
+controller:
+  name: hierarchical_blf
+thresholds:
+  position_error_max_m: 0.02

@@ -1,0 +1,15 @@
+name: helix
+description: >
+  Helix: a 1 m circle every 8 s climbing at 0.1 m/s after a 2 s smooth start, 20 s. Adds a
+  steady vertical velocity to the circle; the z loop has no integral action but the climb needs
+  only feed-forward. Expect millimetre errors.
+duration: 20.0
+initial:
+  position: [0.0, 0.0, 1.0]
+reference:
+  type: helix
+  params: {radius: 1.0, period: 8.0, ramp: 2.0, climb_rate: 0.1}
+controller:
+  name: hierarchical_blf
+thresholds:
+  position_error_max_m: 0.02

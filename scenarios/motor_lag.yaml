@@ -1,0 +1,18 @@
+name: motor_lag
+description: >
+  First-order motor lag of 20 ms (MuJoCo actuator dynamics) that the controller does not model,
+  on the 1 m x step (8 s). The rate loop's crossover (K_e/I = 290 rad/s) is far above the motor
+  bandwidth of 50 rad/s, so the lag eats its phase margin. This probes whether the design
+  survives realistic actuators; see the measured result in the benchmark table.
+duration: 8.0
+initial:
+  position: [0.0, 0.0, 2.0]
+reference:
+  type: min_jerk_step
+  params: {end: [1.0, 0.0, 0.0], t0: 1.0, duration: 2.0}
+plant:
+  motor_time_constant: 0.02
+controller:
+  name: hierarchical_blf
+thresholds:
+  position_error_max_m: 0.05

@@ -1,0 +1,20 @@
+name: noise_gnss
+description: >
+  GNSS-grade position measurement: 2 cm white noise (horizontal and vertical) at 10 Hz with 50 ms
+  latency, hovering, 20 s. Far outside the paper's design point: its filter is a 40 rad/s
+  dirty derivative of a signal that jumps every 100 ms. This scenario runs the paper's gains
+  softened for the sensor (kp 4, kd 4, A 4, B 3: the same structure, bandwidth matched to the
+  10 Hz sensor) and the benchmark shows the printed gains against it. Expect errors of a few
+  centimetres, dominated by the noise itself.
+duration: 20.0
+initial:
+  position: [0.0, 0.0, 2.0]
+reference:
+  type: hover
+sensors:
+  position: {noise_std: 0.02, rate: 10.0, latency: 0.05}
+controller:
+  name: hierarchical_blf
+  gains: {kp: 4.0, kd: 4.0, A: 4.0, B: 3.0}
+thresholds:
+  position_error_max_m: 0.15
