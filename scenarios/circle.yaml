@@ -13,5 +13,7 @@ reference:
   params: {radius: 1.0, period: 8.0, ramp: 2.0}
 controller:
   name: hierarchical_blf
-thresholds:
-  position_error_max_m: 0.02
+thresholds:               # measured x about 1.5 (see the benchmark table)
+  position_error_max_m: 0.0002
+  position_error_rms_m: 7.0e-5
+  rotor_saturation_fraction: 0.0

@@ -12,5 +12,8 @@ reference:
   yaw: {mode: heading}
 controller:
   name: hierarchical_blf
-thresholds:
-  position_error_max_m: 0.02
+thresholds:               # measured x about 1.5 (see the benchmark table)
+  position_error_max_m: 0.0004
+  position_error_rms_m: 0.0002
+  attitude_error_max_rad_rpy: [1.0e-4, 1.0e-4, 0.0011]
+  rotor_saturation_fraction: 0.0

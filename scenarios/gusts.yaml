@@ -17,6 +17,7 @@ disturbances:
     - {type: gust, amplitude: [0.0, 0.0, 0.05], frequency: 0.3, start: 4.0}
 controller:
   name: hierarchical_blf
-thresholds:
-  position_error_max_m: 0.02
+thresholds:               # measured x about 1.5 (see the benchmark table)
+  position_error_max_m: 0.016
+  position_error_max_m_xyz: [0.008, 0.016, 1.0e-4]
   rotor_saturation_fraction: 0.0

@@ -17,5 +17,6 @@ sensors:
   attitude: {noise_std: 1.0e-3}
 controller:
   name: hierarchical_blf
-thresholds:
-  position_error_max_m: 0.02
+thresholds:               # measured x about 1.5 (see the benchmark table)
+  position_error_max_m: 0.00075
+  attitude_error_max_rad_rpy: [0.0014, 0.0021, 0.0026]

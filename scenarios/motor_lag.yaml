@@ -14,5 +14,7 @@ plant:
   motor_time_constant: 0.02
 controller:
   name: hierarchical_blf
-thresholds:
-  position_error_max_m: 0.05
+thresholds:               # measured x about 1.5 (see the benchmark table)
+  position_error_max_m: 0.001
+  rotor_saturation_fraction: 0.03
+  barrier_margin_min: 0.95

@@ -16,5 +16,6 @@ sensors:
 controller:
   name: hierarchical_blf
   gains: {kp: 4.0, kd: 4.0, A: 4.0, B: 3.0}
-thresholds:
-  position_error_max_m: 0.15
+thresholds:               # measured x about 1.5 (see the benchmark table)
+  position_error_max_m: 0.14
+  position_error_rms_m: 0.06

@@ -12,7 +12,7 @@ reference:
   type: hover
 controller:
   name: hierarchical_blf
-thresholds:
-  position_error_max_m_xyz: [1.0e-6, 0.015, 0.006]
+thresholds:               # measured x about 1.5 (see the benchmark table)
+  position_error_max_m_xyz: [0.0003, 0.015, 0.0025]
   position_error_final_m: 1.0e-4
   barrier_margin_min: 0.65

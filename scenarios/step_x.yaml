@@ -12,6 +12,7 @@ reference:
   params: {end: [1.0, 0.0, 0.0], t0: 1.0, duration: 2.0}
 controller:
   name: hierarchical_blf
-thresholds:
-  position_error_max_m: 0.01
-  settling_time_s: 2.5
+thresholds:               # measured x about 1.5 (see the benchmark table)
+  position_error_max_m: 0.00075
+  settling_time_s: 0.5
+  rotor_saturation_fraction: 0.0

@@ -15,5 +15,7 @@ plant:
   controller_model: actual
 controller:
   name: hierarchical_blf
-thresholds:
-  position_error_max_m: 0.05
+thresholds:               # measured x about 1.5 (see the benchmark table)
+  position_error_max_m: 0.019
+  rotor_saturation_fraction: 0.1
+  barrier_margin_min: 0.65

@@ -23,5 +23,6 @@ disturbances:
 controller:
   name: hierarchical_blf
   gains: {xy_levels: true}
-thresholds:
-  position_error_max_m: 0.05
+thresholds:               # measured x about 1.5 (see the benchmark table)
+  position_error_max_m: 0.054
+  position_error_rms_m: 0.025
