@@ -1,0 +1,391 @@
+"""A dm_control (``dm_env``) environment built from a quadmj scenario.
+
+``make_env(scenario)`` returns a :class:`dm_control.rl.control.Environment` whose dynamics are
+exactly those of ``python -m quadmj.run`` (:func:`quadmj.simulate.run`): the same compiled model
+(the environment wraps the very ``MjData`` of a :class:`quadmj.plant.Plant`), the same sensor
+layer with the scenario's noise, rate and latency, the same disturbance wrench and rotor
+gyroscopic torque, applied at every physics step in the same order. Driving it with
+:func:`controller_policy` reproduces the CLI run bit for bit.
+
+Interface:
+
+* **action**: the four rotor thrust commands [N] (``data.ctrl``), bounds = the actuators'
+  ``ctrlrange``; held over one control period (``scenario.control_period``: ``n_sub_steps``
+  physics steps). Out-of-range commands are clamped by MuJoCo, as in the CLI run.
+* **observation**: exactly the fields of :class:`quadmj.types.Measurement`, as the sensor layer
+  produced them: ``t`` (shape ``()``), ``position`` (3), ``specific_force`` (3),
+  ``angular_rate`` (3), ``quaternion`` (4, w x y z). There is no velocity. With
+  ``reference_observation=True`` the desired flat output at the same instant is added under
+  ``reference_position``, ``reference_velocity``, ``reference_acceleration``, ``reference_jerk``
+  (3 each), ``reference_yaw``, ``reference_yaw_rate`` (shape ``()``): the reference is a command,
+  not a measurement of the vehicle. It is always available as ``env.task.reference()``.
+* **reward**, after each control step, at the state reached and the reference of that instant:
+
+      r = -( |p - p_d|^2 + 0.1 * wrap(psi - psi_d)^2 )     [m^2, rad^2]
+
+  with p the true CoM position, psi the true yaw (Z-Y-X Euler) and wrap onto [-pi, pi). It uses
+  the true state (a reward is the experimenter's score, never an input of the policy).
+* **termination**: as the CLI run, checked after every physics step: non-finite position,
+  position error beyond ``termination.fly_away_m`` or ground contact end the episode with
+  discount 0 (``env.task.termination`` says which); reaching ``duration`` ends it with discount 1.
+  The controller-specific barrier check of the CLI run is not the environment's business.
+
+Step semantics (what ``legacy_step=False`` would get wrong): dm_control's ``Physics.step`` calls
+``mj_step`` only, which leaves ``data.sensordata`` describing the state the step *started* from.
+quadmj's :meth:`~quadmj.plant.Plant.step` is ``mj_step`` + ``mj_forward``, so the sensors describe
+the state just reached. The physics class here overrides ``step`` to run, for each physics step,
+the same sequence as the CLI loop (disturbance and gyroscopic torque at t_i, ``Plant.step``,
+termination checks, then reference and measurement of the new state), so the observation returned
+with a time step is the measurement of the state at that time step's ``t``. ``after_reset`` runs a
+full ``mj_forward`` (dm_control's disables actuation, which would make the first accelerometer
+reading free fall instead of hover).
+
+Every ``reset()`` replays the scenario: the sensor noise and the disturbances restart from the
+scenario's seed (change it with an override ``seed=N``).
+
+Example::
+
+    from quadmj.env import make_env, controller_policy
+
+    env = make_env("scenarios/step_x.yaml", ["duration=3"])
+    policy = controller_policy(env)          # the scenario's own controller
+    ts = env.reset()
+    while not ts.last():
+        ts = env.step(policy(ts))
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "disable")  # dm_control warns about GLFW without a display
+
+import mujoco as _mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.mujoco import wrapper
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_env import specs
+
+from quadmj.controllers import registry
+from quadmj.disturbances import build_disturbances
+from quadmj.rotations import euler_from_quat
+from quadmj.scenario import Scenario, load_scenario
+from quadmj.sensors import SensorLayer
+from quadmj.simulate import Setup, Termination, build
+from quadmj.trajectories import build_trajectory
+from quadmj.types import Measurement, Oracle, Reference
+
+__all__ = [
+    "MEASUREMENT_KEYS",
+    "REFERENCE_KEYS",
+    "YAW_WEIGHT",
+    "QuadrotorPhysics",
+    "QuadrotorTask",
+    "controller_policy",
+    "make_env",
+]
+
+MEASUREMENT_KEYS: tuple[str, ...] = Measurement._fields
+"""Observation keys: the :class:`~quadmj.types.Measurement` fields, in order."""
+
+REFERENCE_KEYS: tuple[str, ...] = tuple(f"reference_{f}" for f in Reference._fields)
+"""Extra observation keys with ``reference_observation=True``."""
+
+YAW_WEIGHT = 0.1
+"""Weight of the squared yaw error in the reward [m^2/rad^2]."""
+
+_SIZES = {"t": (), "position": (3,), "specific_force": (3,), "angular_rate": (3,)}
+_SIZES["quaternion"] = (4,)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class QuadrotorPhysics(dm_mujoco.Physics):
+    """``dm_control`` physics around a quadmj plant's ``MjData``; stepping is delegated.
+
+    :meth:`step` runs ``nstep`` physics steps through the task's ``physics_step`` hook (one CLI
+    loop iteration each, see the module docstring) and stops early when the hook says the episode
+    ended. Built by :func:`make_env`; not meant to be used on its own.
+    """
+
+    _hook: Callable[[], bool] | None = None
+
+    def step(self, nstep: int = 1) -> None:
+        hook = self._hook
+        if hook is None:  # no task attached: plain quadmj stepping
+            for _ in range(nstep):
+                _mujoco.mj_step(self.model.ptr, self.data.ptr)
+                _mujoco.mj_forward(self.model.ptr, self.data.ptr)
+            return
+        for _ in range(nstep):
+            if not hook():
+                break
+
+    def after_reset(self) -> None:
+        # A full forward (actuation on): the sensors must see the hover command that
+        # Plant.reset set, exactly as the CLI run's first measurement does.
+        _mujoco.mj_forward(self.model.ptr, self.data.ptr)
+
+
+class QuadrotorTask(base.Task):
+    """The quadmj scenario as a ``dm_control`` task (see the module docstring for the API).
+
+    Attributes:
+      scenario: the resolved scenario.
+      setup: what :func:`quadmj.simulate.build` made of it (plant, nominal model, ...).
+      plant: the plant whose ``MjData`` the physics wraps.
+      termination: why the current episode ended (``COMPLETED`` while it runs or at its end).
+      step_index: physics steps taken in the current episode.
+    """
+
+    def __init__(self, scenario: Scenario, setup: Setup, reference_observation: bool = False):
+        super().__init__(random=scenario.seed)
+        self.scenario = scenario
+        self.setup = setup
+        self.plant = setup.plant
+        self.reference_observation = bool(reference_observation)
+        self.n_steps = round(scenario.duration / scenario.timestep)
+        self.termination = Termination.COMPLETED
+        self.step_index = 0
+        self._lookahead = build_trajectory(dict(scenario.reference), scenario.reference_origin)
+        self._traj = setup.trajectory
+        self._dist = setup.disturbances
+        self._sens = setup.sensors
+        self._meas: Measurement | None = None
+        self._ref: Reference | None = None
+        self._cmd: tuple[float, float, float, float] = (0.0,) * 4  # type: ignore[assignment]
+        self._fresh = True  # setup.sensors/disturbances are unused: the first episode uses them
+        lo, hi = self.plant.model.actuator_ctrlrange[:4].T
+        self._action_spec = specs.BoundedArray(
+            (4,), np.float64, lo.copy(), hi.copy(), name="rotor_thrust"
+        )
+
+    # -- episode -------------------------------------------------------------------------------
+
+    def _fresh_streams(self) -> None:
+        """New sensor layer and disturbances from the scenario's seed, as simulate.build does."""
+        sc = self.scenario
+        sensor_seed, disturbance_seed = np.random.SeedSequence(sc.seed).spawn(2)
+        self._traj = build_trajectory(dict(sc.reference), sc.reference_origin)
+        self._dist = build_disturbances(
+            dict(sc.disturbances), sc.timestep, np.random.default_rng(disturbance_seed)
+        )
+        self._sens = SensorLayer(
+            self.plant.layout, sc.sensors, sc.timestep, np.random.default_rng(sensor_seed)
+        )
+
+    def initialize_episode(self, physics: QuadrotorPhysics) -> None:
+        if not self._fresh:
+            self._fresh_streams()
+        self._fresh = False
+        init = self.scenario.initial
+        self.plant.reset(
+            init.position, self.setup.initial_quaternion, init.velocity, init.angular_velocity
+        )
+        self._cmd = (0.0, 0.0, 0.0, 0.0)
+        self.step_index = 0
+        self.termination = Termination.COMPLETED
+        self._arrive()
+        super().initialize_episode(physics)
+
+    def _arrive(self) -> None:
+        """Reference and measurement of the state at the current step (once per state)."""
+        i = self.step_index
+        t = i * self.scenario.timestep
+        self._ref = self._traj.sample(t)
+        self._meas = self._sens.measure(i, t, self.plant.data.sensordata)
+
+    def before_step(self, action, physics: QuadrotorPhysics) -> None:
+        action = getattr(action, "continuous_actions", action)
+        a = np.asarray(action, dtype=float).reshape(4)
+        self._cmd = tuple(a.tolist())  # type: ignore[assignment]
+
+    def physics_step(self) -> bool:
+        """One iteration of the CLI run loop; False when the episode is over."""
+        if self.termination.early or self.step_index >= self.n_steps:
+            return False
+        sc = self.scenario
+        plant = self.plant
+        d = plant.data
+        t = self.step_index * sc.timestep
+        dist = self._dist
+        wrench = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) if dist.is_zero else dist.sample(t)
+        plant.set_controls(self._cmd)
+        plant.set_disturbance(*wrench)
+        plant.step()
+        self.step_index += 1
+        qa = plant.qpos_adr
+        x, y, z = d.qpos[qa], d.qpos[qa + 1], d.qpos[qa + 2]
+        p = self._ref.position  # the reference of the step just taken, as in the CLI loop
+        ground = sc.termination.ground_z
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            self.termination = Termination.NON_FINITE
+        elif (x - p[0]) ** 2 + (y - p[1]) ** 2 + (z - p[2]) ** 2 > sc.termination.fly_away_m**2:
+            self.termination = Termination.FLY_AWAY
+        elif ground is not None and (z < ground or (d.ncon and plant.floor_contact())):
+            self.termination = Termination.GROUND_CONTACT
+        self._arrive()
+        return not self.termination.early and self.step_index < self.n_steps
+
+    # -- interface -----------------------------------------------------------------------------
+
+    def reference(self, t: float | None = None) -> Reference:
+        """The reference at the current step (``t=None``), or at any time ``t`` [s].
+
+        An explicit ``t`` is evaluated on a separate copy of the trajectory, so looking ahead never
+        changes the episode (the ``heading`` yaw law keeps state).
+        """
+        if t is None:
+            return self._ref  # type: ignore[return-value]
+        return self._lookahead.sample(float(t))
+
+    @property
+    def measurement(self) -> Measurement:
+        """The measurement of the current step (what the observation holds)."""
+        return self._meas  # type: ignore[return-value]
+
+    def action_spec(self, physics) -> specs.BoundedArray:
+        return self._action_spec
+
+    def observation_spec(self, physics) -> dict[str, specs.Array]:
+        out = {k: specs.Array(_SIZES[k], np.float64, name=k) for k in MEASUREMENT_KEYS}
+        if self.reference_observation:
+            for f, k in zip(Reference._fields, REFERENCE_KEYS, strict=True):
+                shape = () if f in ("yaw", "yaw_rate") else (3,)
+                out[k] = specs.Array(shape, np.float64, name=k)
+        return out
+
+    def get_observation(self, physics) -> dict[str, np.ndarray]:
+        m = self._meas
+        obs = {k: np.asarray(v, dtype=np.float64) for k, v in zip(MEASUREMENT_KEYS, m, strict=True)}
+        if self.reference_observation:
+            for k, v in zip(REFERENCE_KEYS, self._ref, strict=True):
+                obs[k] = np.asarray(v, dtype=np.float64)
+        return obs
+
+    def get_reward(self, physics) -> float:
+        d = self.plant.data
+        qa = self.plant.qpos_adr
+        ref = self._ref
+        p = d.qpos[qa : qa + 3]
+        e2 = float(sum((float(p[k]) - ref.position[k]) ** 2 for k in range(3)))
+        yaw = euler_from_quat(d.qpos[qa + 3 : qa + 7].tolist())[2]
+        return -(e2 + YAW_WEIGHT * _wrap(yaw - ref.yaw) ** 2)
+
+    def get_termination(self, physics) -> float | None:
+        if self.termination.early:
+            return 0.0
+        if self.step_index >= self.n_steps:
+            return 1.0
+        return None
+
+
+def _resolve(scenario_or_path: Scenario | str | Path, overrides: Sequence[str]) -> Scenario:
+    if isinstance(scenario_or_path, Scenario):
+        if overrides:
+            raise ValueError("overrides apply to a scenario file; pass a path, or none")
+        return scenario_or_path
+    return load_scenario(scenario_or_path, overrides)
+
+
+def make_env(
+    scenario_or_path: Scenario | str | Path,
+    overrides: Sequence[str] = (),
+    *,
+    reference_observation: bool = False,
+    flat_observation: bool = False,
+) -> control.Environment:
+    """The scenario as a ``dm_env`` environment (see the module docstring).
+
+    Args:
+      scenario_or_path: a validated :class:`~quadmj.scenario.Scenario`, or a scenario file.
+      overrides: ``key.path=value`` strings, as ``--set`` (only with a file).
+      reference_observation: add the ``reference_*`` keys to the observation.
+      flat_observation: passed to ``control.Environment`` (one flat array).
+
+    Returns:
+      The environment; ``env.task`` is the :class:`QuadrotorTask`, ``env.physics`` the
+      :class:`QuadrotorPhysics` wrapping ``env.task.plant.data``.
+
+    Raises:
+      ConfigError: bad scenario or overrides (as the CLI).
+    """
+    scenario = _resolve(scenario_or_path, overrides)
+    setup = build(scenario)
+    physics = QuadrotorPhysics(wrapper.MjData(setup.plant.data))
+    task = QuadrotorTask(scenario, setup, reference_observation)
+    physics._hook = task.physics_step
+    return control.Environment(
+        physics,
+        task,
+        time_limit=scenario.duration,
+        n_sub_steps=scenario.control_substeps,
+        flat_observation=flat_observation,
+        legacy_step=False,
+    )
+
+
+def controller_policy(
+    env: control.Environment, scenario: Scenario | str | Path | None = None
+) -> Callable[[Any], np.ndarray]:
+    """A quadmj controller as a policy ``timestep -> action`` for :func:`make_env`'s environment.
+
+    The controller is built as :func:`quadmj.simulate.build` builds it (registry class, validated
+    gains, told the nominal or the actual vehicle per ``plant.controller_model``, ticking at
+    ``control_period``); a fresh instance is made at every ``FIRST`` time step and reset from the
+    first measurement, as the CLI run does. It reads only the observation's measurement fields
+    and ``env.task.reference()``. A controller with the ``velocity`` oracle channel (the
+    ``lee_oracle`` baseline) additionally reads the true velocity from ``env.physics``: that policy
+    uses privileged information, just as its CLI runs are marked ``uses_velocity``.
+
+    Args:
+      env: an environment from :func:`make_env`.
+      scenario: whose ``controller`` section to use (default: the environment's scenario).
+
+    Raises:
+      ConfigError: the controller section does not validate.
+      InitialStateError: (when called on a ``FIRST`` step) the controller refuses the start.
+    """
+    task: QuadrotorTask = env.task
+    sc = task.scenario if scenario is None else _resolve(scenario, ())
+    cls = registry.get(sc.controller.name)
+    gains = cls.validate_gains(dict(sc.controller.gains))
+    told = task.plant.vehicle if sc.plant.controller_model == "actual" else task.setup.nominal
+    oracle_on = "velocity" in cls.oracle_channels
+    plant = task.plant
+    va = plant.dof_adr
+    state: dict[str, Any] = {"ctrl": None}
+
+    def policy(timestep) -> np.ndarray:
+        obs = timestep.observation
+        if isinstance(obs, dict):
+            meas = Measurement(
+                float(obs["t"]),
+                tuple(obs["position"].tolist()),
+                tuple(obs["specific_force"].tolist()),
+                tuple(obs["angular_rate"].tolist()),
+                tuple(obs["quaternion"].tolist()),
+            )
+        else:  # flat observation: take the task's copy
+            meas = task.measurement
+        ref = task.reference()
+        ctrl = state["ctrl"]
+        if timestep.first() or ctrl is None:
+            ctrl = state["ctrl"] = cls(told, gains, sc.control_period)
+            if oracle_on:
+                ctrl.observe_oracle(Oracle(tuple(plant.data.qvel[va : va + 3].tolist())))
+            ctrl.reset(meas, ref)
+        if oracle_on:
+            ctrl.observe_oracle(Oracle(tuple(plant.data.qvel[va : va + 3].tolist())))
+        return np.asarray(ctrl.update(meas, ref), dtype=np.float64)
+
+    policy.controller = lambda: state["ctrl"]  # type: ignore[attr-defined]
+    return policy
