@@ -249,9 +249,17 @@ class Plant:
         self._inv_k = 1.0 / self.vehicle.thrust_factor
         self._ir = self.vehicle.rotor_inertia
         self._gain = gain
+        # Command limits as Python floats (all four actuators share them, see vehicle_params).
+        self._lo, self._hi = (float(x) for x in model.actuator_ctrlrange[0])
         self.layout = SensorLayout(*(self._sensor(name) for name in SENSORS))
-        self._xfrc = self.data.xfrc_applied[self.body_id]
-        self._qfrc_rot = self.data.qfrc_applied[self.dof_adr + 3 : self.dof_adr + 6]
+        # Views into MjData, resolved once (MjData's buffers never move).
+        d = self.data
+        v = self.dof_adr
+        self._ctrl = d.ctrl[:4]
+        self._thrust_state = d.act[:4] if self._has_act else self._ctrl
+        self._xfrc = d.xfrc_applied[self.body_id]
+        self._qfrc_rot = d.qfrc_applied[v + 3 : v + 6]
+        self._omega = d.qvel[v + 3 : v + 6]
         self.gyro_torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.forces: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
@@ -309,7 +317,8 @@ class Plant:
 
     def set_controls(self, thrust: Sequence[float]) -> None:
         """Writes the rotor thrust commands [N] and updates the gyroscopic torque to match."""
-        self.data.ctrl[:4] = thrust
+        c = self._ctrl
+        c[0], c[1], c[2], c[3] = thrust
         self._update_gyro()
 
     def set_disturbance(self, force: Sequence[float], torque: Sequence[float]) -> None:
@@ -320,12 +329,20 @@ class Plant:
 
     def rotor_forces(self) -> tuple[float, float, float, float]:
         """Thrust the rotors produce during the coming step [N] (after limits and motor lag)."""
-        m, d = self.model, self.data
-        lo, hi = m.actuator_ctrlrange[0]
-        src = d.act if self._has_act else d.ctrl
-        g = self._gain
-        f = src[:4].tolist()
-        return tuple(g * min(max(x, lo), hi) for x in f)  # type: ignore[return-value]
+        lo, hi, g = self._lo, self._hi, self._gain
+        # gain * min(max(x, lo), hi) per rotor, written out (builtin min/max cost 10x more here);
+        # x is the command, or the motor state when the motors lag.
+        f1, f2, f3, f4 = self._thrust_state.tolist()
+        f1 = lo if lo > f1 else f1
+        f2 = lo if lo > f2 else f2
+        f3 = lo if lo > f3 else f3
+        f4 = lo if lo > f4 else f4
+        return (
+            g * (hi if hi < f1 else f1),
+            g * (hi if hi < f2 else f2),
+            g * (hi if hi < f3 else f3),
+            g * (hi if hi < f4 else f4),
+        )
 
     def _update_gyro(self) -> None:
         # Rotor gyroscopics, CONTROL_SPEC 2.2/2.3: tau_g = -Omega x (h_r e3) = h_r (-q, p, 0),
@@ -333,11 +350,16 @@ class Plant:
         # the body frame, so the torque is written straight into their qfrc_applied entries.
         f = self.rotor_forces()
         self.forces = f
+        f1, f2, f3, f4 = f
         ik = self._inv_k
-        w1, w2, w3, w4 = (math.sqrt(max(x, 0.0) * ik) for x in f)
+        sqrt = math.sqrt
+        # w_i = sqrt(max(f_i, 0) / k), max written out as above
+        w1 = sqrt((0.0 if f1 < 0.0 else f1) * ik)
+        w2 = sqrt((0.0 if f2 < 0.0 else f2) * ik)
+        w3 = sqrt((0.0 if f3 < 0.0 else f3) * ik)
+        w4 = sqrt((0.0 if f4 < 0.0 else f4) * ik)
         h = self._ir * (-w1 + w2 - w3 + w4)
-        v = self.dof_adr + 3
-        p, q = self.data.qvel[v], self.data.qvel[v + 1]
+        p, q, _ = self._omega.tolist()
         tx, ty = -h * q, h * p
         g = self._qfrc_rot
         g[0] = tx

@@ -26,6 +26,7 @@ import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
+from operator import itemgetter
 from typing import Protocol
 
 import numpy as np
@@ -186,21 +187,17 @@ class SensorLayer:
             )
         self._chans = tuple(chans)
         self.ideal = all(c is None for c in chans)
-        self._slices = tuple(
-            (a, a + n)
+        # One getter per sensor, resolved once: raw sensordata list -> that sensor's tuple.
+        self._get = tuple(
+            itemgetter(*range(a, a + n))
             for a, n in (layout.position, layout.accelerometer, layout.gyro, layout.attitude)
         )
 
     def measure(self, i: int, t: float, sensordata: np.ndarray) -> Measurement:
         """The measurement at physics step ``i`` (time ``t``), from the exact ``sensordata``."""
         raw = sensordata.tolist()
-        (a0, a1), (b0, b1), (c0, c1), (d0, d1) = self._slices
-        p, acc, gyr, att = (
-            tuple(raw[a0:a1]),
-            tuple(raw[b0:b1]),
-            tuple(raw[c0:c1]),
-            tuple(raw[d0:d1]),
-        )
+        gp, ga, gg, gq = self._get
+        p, acc, gyr, att = gp(raw), ga(raw), gg(raw), gq(raw)
         if not self.ideal:
             cp, ca, cg, cq = self._chans
             if cp is not None:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import enum
 import math
+import struct
 import sys
 import time
 from collections.abc import Callable
@@ -273,24 +274,21 @@ def run(scenario: Scenario, progress: bool | None = None) -> Result:
     ctrl.reset(meas, ref)
     startup_s = time.perf_counter() - t_start
 
-    # Row buffers: lists of tuples, converted to float64 arrays once at the end.
-    r_state: list[tuple] = []  # qpos(7) + qvel(6)
-    r_ref: list[tuple] = []
-    r_meas: list[tuple] = []
-    r_cmd: list[tuple] = []
-    r_force: list[tuple] = []
-    r_dist: list[tuple] = []
-    r_gyro: list[tuple] = []
-    r_sig: list[tuple] = []
+    # Row buffer: row i of the episode is packed straight from the step's floats into one
+    # preallocated float64 array (columns: _ROW_LAYOUT, then the controller's signals), so the
+    # loop keeps no per-step Python objects alive and the episode needs no conversion at the end.
+    width = _ROW_WIDTH + sum(ctrl.signal_sizes)
+    rows = np.empty((n_steps, width))
+    pack_row = struct.Struct(f"{width}d").pack_into
+    row_bytes = 8 * width
     ticks_ns: list[int] = []
-    tick_rows: list[int] = []
     fly = sc.termination.fly_away_m
     fly2 = fly * fly
     ground = sc.termination.ground_z
     check_barrier = sc.termination.check_barrier and ctrl.has_barrier
     dist_zero = dist.is_zero
     zero3 = (0.0, 0.0, 0.0)
-    no_wrench = (zero3, zero3)
+    force = torque = zero3
     cmd = (0.0, 0.0, 0.0, 0.0)
     sig: tuple = ()
     reason = Termination.COMPLETED
@@ -298,61 +296,88 @@ def run(scenario: Scenario, progress: bool | None = None) -> Result:
     if progress is None and bar is not None and sc.duration < 2.0:
         bar = None
     perf = time.perf_counter_ns
-    qslice = slice(qa, qa + 7)
-    vslice = slice(va, va + 6)
+    # Resolved once: bound methods and views into MjData (its buffers never move).
+    sample, measure, update, signals = traj.sample, sens.measure, ctrl.update, ctrl.signals
+    set_controls, step = plant.set_controls, plant.step
+    sensordata = d.sensordata
+    qpos = d.qpos[qa : qa + 7]
+    qvel = d.qvel[va : va + 6]
+    pos = qpos.tolist()  # x_i's position and attitude, read once per step
     t_loop = time.perf_counter()
     i = 0
-    for i in range(n_steps):
-        t = i * dt
-        if i:
-            ref = traj.sample(t)
-            meas = sens.measure(i, t, d.sensordata)
-        if i % sub == 0:
-            if oracle_on:
-                ctrl.observe_oracle(Oracle(tuple(d.qvel[va : va + 3].tolist())))
-            t0 = perf()
-            cmd = ctrl.update(meas, ref)
-            ticks_ns.append(perf() - t0)
-            tick_rows.append(i)
-            sig = ctrl.signals()
-        wrench = no_wrench if dist_zero else dist.sample(t)
-        plant.set_controls(cmd)
-        plant.set_disturbance(*wrench)
-        r_state.append((*d.qpos[qslice].tolist(), *d.qvel[vslice].tolist()))
-        r_ref.append((*ref.position, *ref.velocity, *ref.acceleration, ref.yaw))
-        r_meas.append((*meas.position, *meas.specific_force, *meas.angular_rate, *meas.quaternion))
-        r_cmd.append(cmd)
-        r_force.append(plant.forces)
-        r_dist.append((*wrench[0], *wrench[1]))
-        r_gyro.append(plant.gyro_torque)
-        r_sig.append(sig)
-        if check_barrier and ctrl.barrier_crossed():
-            reason = Termination.BARRIER_CROSSED
-            break
-        plant.step()
-        x, y, z = d.qpos[qa], d.qpos[qa + 1], d.qpos[qa + 2]
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-            reason = Termination.NON_FINITE
-            break
-        p = ref.position
-        ex, ey, ez = x - p[0], y - p[1], z - p[2]
-        if ex * ex + ey * ey + ez * ez > fly2:
-            reason = Termination.FLY_AWAY
-            break
-        if ground is not None and (z < ground or (d.ncon and plant.floor_contact())):
-            reason = Termination.GROUND_CONTACT
-            break
-        if bar is not None and i % 2000 == 0:
-            bar[0](t)
+    try:
+        for i in range(n_steps):
+            t = i * dt
+            vel = qvel.tolist()
+            if i:
+                ref = sample(t)
+                meas = measure(i, t, sensordata)
+            if i % sub == 0:
+                if oracle_on:
+                    ctrl.observe_oracle(Oracle((vel[0], vel[1], vel[2])))
+                t0 = perf()
+                cmd = update(meas, ref)
+                ticks_ns.append(perf() - t0)
+                sig = signals()
+            if not dist_zero:  # otherwise xfrc_applied stays zero from the reset
+                force, torque = dist.sample(t)
+                plant.set_disturbance(force, torque)
+            set_controls(cmd)
+            pack_row(
+                rows,
+                i * row_bytes,
+                *pos,
+                *vel,
+                *ref.position,
+                *ref.velocity,
+                *ref.acceleration,
+                ref.yaw,
+                *meas.position,
+                *meas.specific_force,
+                *meas.angular_rate,
+                *meas.quaternion,
+                *cmd,
+                *plant.forces,
+                *force,
+                *torque,
+                *plant.gyro_torque,
+                *sig,
+            )
+            if check_barrier and ctrl.barrier_crossed():
+                reason = Termination.BARRIER_CROSSED
+                break
+            step()
+            pos = qpos.tolist()
+            x, y, z = pos[0], pos[1], pos[2]
+            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+                reason = Termination.NON_FINITE
+                break
+            p = ref.position
+            ex, ey, ez = x - p[0], y - p[1], z - p[2]
+            if ex * ex + ey * ey + ez * ez > fly2:
+                reason = Termination.FLY_AWAY
+                break
+            if ground is not None and (z < ground or (d.ncon and plant.floor_contact())):
+                reason = Termination.GROUND_CONTACT
+                break
+            if bar is not None and i % 2000 == 0:
+                bar[0](t)
+    except struct.error as exc:
+        # a value of the row is not a float, or the controller's signals have the wrong size
+        raise ValueError(
+            f"step {i}: cannot record the row ({exc}); controller '{ctrl.name}' must return "
+            f"{sum(ctrl.signal_sizes)} floats from signals() (signal_sizes) and 4 from update()"
+        ) from exc
     wall_s = time.perf_counter() - t_loop
     if bar is not None:
         bar[1]()
-    sim_time = len(r_state) * dt
-    episode = _episode(setup, r_state, r_ref, r_meas, r_cmd, r_force, r_dist, r_gyro, r_sig)
+    n_rows = i + 1 if n_steps else 0  # every iteration records its row before it can stop
+    sim_time = n_rows * dt
+    episode = _episode(setup, rows[:n_rows])
     episode.meta.update(
         {
             "simulated_time_s": sim_time,
-            "tick_rows": [j for j in tick_rows if j < len(episode)],
+            "tick_rows": list(range(0, n_rows, sub)),  # the rows at which the controller ticked
             "termination": {"reason": reason.value, "message": _MESSAGES[reason]},
         }
     )
@@ -377,39 +402,51 @@ def run(scenario: Scenario, progress: bool | None = None) -> Result:
     )
 
 
-def _episode(
-    setup: Setup, r_state, r_ref, r_meas, r_cmd, r_force, r_dist, r_gyro, r_sig
-) -> Episode:
+_ROW_LAYOUT: tuple[tuple[str, int], ...] = (
+    ("truth/position", 3),  # qpos of the free joint ...
+    ("truth/quaternion", 4),
+    ("truth/velocity", 3),  # ... and its qvel
+    ("truth/angular_velocity", 3),
+    ("reference/position", 3),
+    ("reference/velocity", 3),
+    ("reference/acceleration", 3),
+    ("reference/yaw", 1),
+    ("measurement/position", 3),
+    ("measurement/specific_force", 3),
+    ("measurement/angular_rate", 3),
+    ("measurement/quaternion", 4),
+    ("rotor/command", 4),
+    ("rotor/force", 4),
+    ("disturbance/force", 3),
+    ("disturbance/torque", 3),
+    ("plant/gyroscopic_torque", 3),
+)
+"""The columns of a row of the run loop's buffer, in order; the controller's signals follow."""
+_ROW_WIDTH = sum(k for _, k in _ROW_LAYOUT)
+
+
+def _episode(setup: Setup, rows: np.ndarray) -> Episode:
+    """The episode of a run from its row buffer (n rows of ``_ROW_LAYOUT`` + signals)."""
     sc = setup.scenario
     plant = setup.plant
     ctrl = setup.controller
-    n = len(r_state)
+    n = rows.shape[0]
     dt = sc.timestep
     t = np.arange(n, dtype=float) * dt
-
-    def arr(rows: list[tuple], k: int) -> np.ndarray:
-        return np.asarray(rows, dtype=float).reshape(n, k)
-
-    state = arr(r_state, 13)
-    refs = arr(r_ref, 10)
-    meas = arr(r_meas, 13)
-    s: dict[str, np.ndarray] = {}
-    s["truth/position"] = state[:, 0:3]
-    s["truth/quaternion"] = state[:, 3:7]
-    s["truth/velocity"] = state[:, 7:10]
-    s["truth/angular_velocity"] = state[:, 10:13]
-    s["truth/euler"] = np.array([euler_from_quat(q) for q in state[:, 3:7].tolist()]).reshape(n, 3)
-    s["reference/position"] = refs[:, 0:3]
-    s["reference/velocity"] = refs[:, 3:6]
-    s["reference/acceleration"] = refs[:, 6:9]
-    s["reference/yaw"] = refs[:, 9]
-    s["measurement/position"] = meas[:, 0:3]
-    s["measurement/specific_force"] = meas[:, 3:6]
-    s["measurement/angular_rate"] = meas[:, 6:9]
-    s["measurement/quaternion"] = meas[:, 9:13]
+    col: dict[str, np.ndarray] = {}
+    c = 0
+    for key, k in _ROW_LAYOUT:
+        col[key] = rows[:, c] if k == 1 else rows[:, c : c + k]
+        c += k
+    # The series in their documented order (quadmj.episode), derived ones in between.
+    s: dict[str, np.ndarray] = {key: col[key] for key, _ in _ROW_LAYOUT[:4]}  # truth/...
+    quats = col["truth/quaternion"].tolist()
+    s["truth/euler"] = np.array([euler_from_quat(q) for q in quats]).reshape(n, 3)
+    for key, _ in _ROW_LAYOUT[4:12]:  # reference/... and measurement/...
+        s[key] = col[key]
     s["error/position"] = s["truth/position"] - s["reference/position"]
-    cmd = arr(r_cmd, 4)
-    force = arr(r_force, 4)
+    cmd = col["rotor/command"]
+    force = col["rotor/force"]
     s["rotor/command"] = cmd
     s["rotor/force"] = force
     vh = plant.vehicle
@@ -417,17 +454,13 @@ def _episode(
     lo, hi = plant.model.actuator_ctrlrange[0]
     tol = 1e-9 * max(abs(hi), 1.0)
     s["rotor/saturated"] = np.any((cmd <= lo + tol) | (cmd >= hi - tol), axis=1).astype(float)
-    wr = arr(r_dist, 6)
-    s["disturbance/force"] = wr[:, 0:3]
-    s["disturbance/torque"] = wr[:, 3:6]
-    s["plant/gyroscopic_torque"] = arr(r_gyro, 3)
-    width = sum(ctrl.signal_sizes)
-    if width and n:
-        sig = arr(r_sig, width)
-        col = 0
+    for key in ("disturbance/force", "disturbance/torque", "plant/gyroscopic_torque"):
+        s[key] = col[key]
+    if sum(ctrl.signal_sizes) and n:
+        c = _ROW_WIDTH
         for name, size in zip(ctrl.signal_names, ctrl.signal_sizes, strict=True):
-            s[f"controller/{name}"] = sig[:, col] if size == 1 else sig[:, col : col + size]
-            col += size
+            s[f"controller/{name}"] = rows[:, c] if size == 1 else rows[:, c : c + size]
+            c += size
         if "V_p_potential" in ctrl.signal_names:
             # V_p (CONTROL_SPEC 4.4) = kinetic part from ground truth + the controller's potential
             de = s["truth/velocity"] - s["reference/velocity"]

@@ -117,6 +117,32 @@ class HierarchicalBLF(Controller):
         self._psi_zoh = second_order_zoh(g["w_psi"], g["z_psi"], h)
         self._a_alpha = math.exp(-g["w_a"] * h)
         self._a_dirty = math.exp(-g["w_dd"] * h)
+        # The gains and vehicle numbers the tick uses, resolved once (self.gains is read here only;
+        # editing it later does not retune the controller). Derived constants are computed with
+        # the same expressions the tick would use, so results do not depend on this caching.
+        self._B, self._kp, self._kd = g["B"], g["kp"], g["kd"]
+        self._hA = tuple(h * a for a in g["A"])
+        self._kd_B = tuple(kd / b for kd, b in zip(g["kd"], g["B"], strict=True))
+        self._k_phi, self._k_theta, self._k_psi = g["k_phi"], g["k_theta"], g["k_psi"]
+        self._K_e = g["K_e"]
+        self._kb_phi, self._kb_theta = g["kb_phi"], g["kb_theta"]
+        self._kbp2, self._kbt2 = g["kb_phi"] ** 2, g["kb_theta"] ** 2
+        self._guard = g["guard"]
+        self._cf2 = g["deriv"] == "cf2"
+        self._dirty = g["deriv"] == "dirty"
+        self._yaw_filter = g["yaw_ref"] == "filter"
+        self._w_dd, self._w_a = g["w_dd"], g["w_a"]
+        self._xy_levels = g["xy_levels"]
+        self._Lp, self._Ld = g["Lp"], g["Ld"]
+        # bounded-level x/y potential weights Lp^2/kp and Ld^2/(kd B) (4.5)
+        self._pot_e = tuple(g["Lp"] * g["Lp"] / kp for kp in g["kp"])
+        self._pot_v = tuple(
+            g["Ld"] * g["Ld"] / (kd * b) for kd, b in zip(g["kd"], g["B"], strict=True)
+        )
+        self._gyro_comp = g["gyro_compensation"]
+        self._ir = vehicle.rotor_inertia
+        self._ik = 1.0 / vehicle.thrust_factor
+        self._alloc = (vehicle.arm, vehicle.kappa, vehicle.force_min, vehicle.force_max)
         self._state_ready = False
         self._crossed = False
         self._signals: tuple[float, ...] = ()
@@ -129,35 +155,39 @@ class HierarchicalBLF(Controller):
         acc_d: tuple[float, float, float],
     ) -> tuple[float, float, float, float, bool]:
         """Virtual control (4.2 / 4.5) and guard; returns (Ux, Uy, Uz, potential, guard_acted)."""
-        g = self.gains
-        kp, kd, B = g["kp"], g["kd"], g["B"]
+        kp, kd = self._kp, self._kd
         th = math.tanh
-        U = [0.0, 0.0, 0.0]
-        pot = 0.0
-        for i in range(3):
-            if g["xy_levels"] and i < 2:
-                lp, ld = g["Lp"], g["Ld"]
-                U[i] = -lp * th(kp[i] * e[i] / lp) - ld * th(kd[i] * v[i] / ld) + acc_d[i]
-                pot += (lp * lp / kp[i]) * log_cosh(kp[i] * e[i] / lp) + (
-                    ld * ld / (kd[i] * B[i])
-                ) * log_cosh(kd[i] * v[i] / ld)
-            else:
-                U[i] = -kp[i] * th(e[i]) - kd[i] * th(v[i]) + acc_d[i]
-                pot += kp[i] * log_cosh(e[i]) + (kd[i] / B[i]) * log_cosh(v[i])
-        U[2] += self._g
+        ex, ey, ez = e
+        vx, vy, vz = v
+        if self._xy_levels:
+            lp, ld = self._Lp, self._Ld
+            pe, pv = self._pot_e, self._pot_v
+            ux = -lp * th(kp[0] * ex / lp) - ld * th(kd[0] * vx / ld) + acc_d[0]
+            uy = -lp * th(kp[1] * ey / lp) - ld * th(kd[1] * vy / ld) + acc_d[1]
+            pot_x = pe[0] * log_cosh(kp[0] * ex / lp) + pv[0] * log_cosh(kd[0] * vx / ld)
+            pot_y = pe[1] * log_cosh(kp[1] * ey / lp) + pv[1] * log_cosh(kd[1] * vy / ld)
+        else:
+            kd_b = self._kd_B
+            ux = -kp[0] * th(ex) - kd[0] * th(vx) + acc_d[0]
+            uy = -kp[1] * th(ey) - kd[1] * th(vy) + acc_d[1]
+            pot_x = kp[0] * log_cosh(ex) + kd_b[0] * log_cosh(vx)
+            pot_y = kp[1] * log_cosh(ey) + kd_b[1] * log_cosh(vy)
+        uz = -kp[2] * th(ez) - kd[2] * th(vz) + acc_d[2] + self._g
+        pot_z = kp[2] * log_cosh(ez) + self._kd_B[2] * log_cosh(vz)
+        pot = pot_x + pot_y + pot_z
         acted = False
-        if g["guard"]:
-            if U[2] < self._uz_min:
-                U[2] = self._uz_min
+        if self._guard:
+            if uz < self._uz_min:
+                uz = self._uz_min
                 acted = True
-            hxy = math.hypot(U[0], U[1])
-            hmax = U[2] * self._tan_tilt
+            hxy = math.hypot(ux, uy)
+            hmax = uz * self._tan_tilt
             if hxy > hmax:
                 s = hmax / hxy
-                U[0] *= s
-                U[1] *= s
+                ux *= s
+                uy *= s
                 acted = True
-        return U[0], U[1], U[2], pot, acted
+        return ux, uy, uz, pot, acted
 
     @staticmethod
     def _desired_attitude(ux: float, uy: float, uz: float, psi_c: float) -> tuple[float, float]:
@@ -168,32 +198,30 @@ class HierarchicalBLF(Controller):
         return math.asin(arg), math.atan2(ux * cp + uy * sp, uz)
 
     def _alpha(self, ang, omega, e_ang, rates_c) -> tuple[float, float, float]:
-        g = self.gains
         phi, theta, _ = ang
         _, q, r = omega
         e_phi, e_theta, e_psi = e_ang
         phi_c_dot, theta_c_dot, psi_c_dot = rates_c
         cf, sf = math.cos(phi), math.sin(phi)
         ct, tt = math.cos(theta), math.tan(theta)
-        a_p = phi_c_dot - g["k_phi"] * e_phi - sf * tt * q - cf * tt * r
-        a_q = -g["k_theta"] * cf * e_theta + (sf / cf) * r + theta_c_dot / cf
-        a_r = (ct / cf) * (psi_c_dot - (sf / ct) * q - g["k_psi"] * e_psi)
+        a_p = phi_c_dot - self._k_phi * e_phi - sf * tt * q - cf * tt * r
+        a_q = -self._k_theta * cf * e_theta + (sf / cf) * r + theta_c_dot / cf
+        a_r = (ct / cf) * (psi_c_dot - (sf / ct) * q - self._k_psi * e_psi)
         return a_p, a_q, a_r
 
     def _commanded(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """(phi_c, theta_c, psi_c) and their rates as the attitude loop uses them this tick."""
-        if self.gains["deriv"] == "cf2":
-            ang = (self._phi_c[0], self._theta_c[0])
-            rate = (self._phi_c[1], self._theta_c[1])
+        if self._cf2:
+            (phi, phi_rate), (theta, theta_rate) = self._phi_c, self._theta_c
         else:
-            ang = (self._phi_d, self._theta_d)
-            w = self.gains["w_dd"]
-            rate = (w * (self._phi_d - self._dx[0]), w * (self._theta_d - self._dx[1]))
-        if self.gains["yaw_ref"] == "filter":
+            phi, theta = self._phi_d, self._theta_d
+            w = self._w_dd
+            phi_rate, theta_rate = w * (phi - self._dx[0]), w * (theta - self._dx[1])
+        if self._yaw_filter:
             psi, psi_rate = self._psi_c
         else:
             psi, psi_rate = self._psi_raw, self._psi_raw_rate
-        return (ang[0], ang[1], psi), (rate[0], rate[1], psi_rate)
+        return (phi, theta, psi), (phi_rate, theta_rate, psi_rate)
 
     # ----------------------------------------------------------------------------------------
     def reset(self, meas: Measurement, ref: Reference) -> None:
@@ -229,106 +257,117 @@ class HierarchicalBLF(Controller):
 
     def update(self, meas: Measurement, ref: Reference) -> tuple[float, float, float, float]:
         """One tick of CONTROL_SPEC section 7."""
-        g = self.gains
-        h = self.period
         th = math.tanh
+        sqrt = math.sqrt
         # 1-2. errors and filter output
         p = meas.position
         pd = ref.position
         e = (p[0] - pd[0], p[1] - pd[1], p[2] - pd[2])
-        B, A = g["B"], g["A"]
+        B = self._B
         qf = self._qf
         v = (qf[0] + B[0] * e[0], qf[1] + B[1] * e[1], qf[2] + B[2] * e[2])
         # 3-5. virtual control, guard, thrust, desired attitude
         self._psi_raw, self._psi_raw_rate = ref.yaw, ref.yaw_rate
         ang_c, rate_c = self._commanded()
         ux, uy, uz, pot, guard = self._U(e, v, ref.acceleration)
-        thrust = self._m * math.sqrt(ux * ux + uy * uy + uz * uz)
+        thrust = self._m * sqrt(ux * ux + uy * uy + uz * uz)
         phi_d, theta_d = self._desired_attitude(ux, uy, uz, ang_c[2])
         self._phi_d, self._theta_d = phi_d, theta_d
-        if g["deriv"] == "dirty":
+        if self._dirty:
             ang_c, rate_c = self._commanded()
+        phi_c, theta_c, psi_c = ang_c
         # 6. attitude errors, virtual rates, alpha_dot
         phi, theta, psi = euler_from_quat(meas.quaternion)
         om = meas.angular_rate
-        e_phi = phi - ang_c[0]
-        e_theta = theta - ang_c[1]
-        e_psi = wrap_angle(psi - ang_c[2])
-        alpha = self._alpha((phi, theta, psi), om, (e_phi, e_theta, e_psi), rate_c)
-        wa = g["w_a"]
+        e_phi = phi - phi_c
+        e_theta = theta - theta_c
+        e_psi = wrap_angle(psi - psi_c)
+        a_p, a_q, a_r = self._alpha((phi, theta, psi), om, (e_phi, e_theta, e_psi), rate_c)
+        wa = self._w_a
         xa = self._x_a
-        ad = (wa * (alpha[0] - xa[0]), wa * (alpha[1] - xa[1]), wa * (alpha[2] - xa[2]))
+        ad_p, ad_q, ad_r = wa * (a_p - xa[0]), wa * (a_q - xa[1]), wa * (a_r - xa[2])
         # 7. BLF coupling, torque (5.6), allocation (6)
-        kbp2, kbt2 = g["kb_phi"] ** 2, g["kb_theta"] ** 2
+        kbp2, kbt2 = self._kbp2, self._kbt2
         cf, ct = math.cos(phi), math.cos(theta)
         dp, dt_ = kbp2 - e_phi * e_phi, kbt2 - e_theta * e_theta
         self._crossed = dp <= 0.0 or dt_ <= 0.0
-        beta = (e_phi / dp, cf * e_theta / dt_, (cf / ct) * e_psi)
         ix, iy, iz = self._I
         pr, qr, rr = om
-        oe = (pr - alpha[0], qr - alpha[1], rr - alpha[2])
-        ke = g["K_e"]
+        oe_p, oe_q, oe_r = pr - a_p, qr - a_q, rr - a_r
+        ke = self._K_e
         # Omega x (I Omega)
         gx = qr * iz * rr - rr * iy * qr
         gy = rr * ix * pr - pr * iz * rr
         gz = pr * iy * qr - qr * ix * pr
-        if g["gyro_compensation"]:
-            vh = self.vehicle
-            ik = 1.0 / vh.thrust_factor
+        if self._gyro_comp:
+            ik = self._ik
             f1, f2, f3, f4 = self._prev_forces
-            hr = vh.rotor_inertia * (
-                -math.sqrt(max(f1, 0.0) * ik)
-                + math.sqrt(max(f2, 0.0) * ik)
-                - math.sqrt(max(f3, 0.0) * ik)
-                + math.sqrt(max(f4, 0.0) * ik)
+            # w_i = sqrt(max(f_i, 0) / k) (max written out: the builtin is slow here)
+            hr = self._ir * (
+                -sqrt((0.0 if f1 < 0.0 else f1) * ik)
+                + sqrt((0.0 if f2 < 0.0 else f2) * ik)
+                - sqrt((0.0 if f3 < 0.0 else f3) * ik)
+                + sqrt((0.0 if f4 < 0.0 else f4) * ik)
             )
             gx += hr * qr
             gy -= hr * pr
-        tx = gx + ix * ad[0] - ke[0] * oe[0] - beta[0]
-        ty = gy + iy * ad[1] - ke[1] * oe[1] - beta[1]
-        tz = gz + iz * ad[2] - ke[2] * oe[2] - beta[2]
-        vh = self.vehicle
-        forces, raw, sat = allocate(
-            thrust, tx, ty, tz, vh.arm, vh.kappa, vh.force_min, vh.force_max
-        )
+        # beta = (e_phi / dp, cf e_theta / dt, (cf / ct) e_psi)
+        tx = gx + ix * ad_p - ke[0] * oe_p - e_phi / dp
+        ty = gy + iy * ad_q - ke[1] * oe_q - cf * e_theta / dt_
+        tz = gz + iz * ad_r - ke[2] * oe_r - (cf / ct) * e_psi
+        forces, raw, sat = allocate(thrust, tx, ty, tz, *self._alloc)
         self._prev_forces = forces
         # signals of this tick (before the state update)
         v_att = (
             0.5 * e_psi * e_psi
             + 0.5 * math.log(kbp2 / dp if dp > 0 else math.inf)
             + (0.5 * math.log(kbt2 / dt_ if dt_ > 0 else math.inf))
-            + 0.5 * (ix * oe[0] * oe[0] + iy * oe[1] * oe[1] + iz * oe[2] * oe[2])
+            + 0.5 * (ix * oe_p * oe_p + iy * oe_q * oe_q + iz * oe_r * oe_r)
         )
+        vx, vy, vz = v
+        r1, r2, r3, r4 = raw
         self._signals = (
-            *v,
+            vx,
+            vy,
+            vz,
             ux,
             uy,
             uz,
             phi_d,
             theta_d,
             ref.yaw,
-            *ang_c,
+            phi_c,
+            theta_c,
+            psi_c,
             e_phi,
             e_theta,
             e_psi,
-            *alpha,
-            *oe,
+            a_p,
+            a_q,
+            a_r,
+            oe_p,
+            oe_q,
+            oe_r,
             thrust,
             tx,
             ty,
             tz,
             pot,
             v_att,
-            1.0 - abs(e_phi) / g["kb_phi"],
-            1.0 - abs(e_theta) / g["kb_theta"],
-            *raw,
+            1.0 - abs(e_phi) / self._kb_phi,
+            1.0 - abs(e_theta) / self._kb_theta,
+            r1,
+            r2,
+            r3,
+            r4,
             float(sat),
             float(guard),
         )
         # 8. state update with the inputs held over [t_k, t_k + h)
-        qf[0] -= h * A[0] * th(v[0])
-        qf[1] -= h * A[1] * th(v[1])
-        qf[2] -= h * A[2] * th(v[2])
+        hA = self._hA
+        qf[0] -= hA[0] * th(vx)
+        qf[1] -= hA[1] * th(vy)
+        qf[2] -= hA[2] * th(vz)
         (p11, p12, p21, p22), (g1, g2) = self._cf_zoh
         x = self._phi_c
         x[0], x[1] = p11 * x[0] + p12 * x[1] + g1 * phi_d, p21 * x[0] + p22 * x[1] + g2 * phi_d
@@ -343,13 +382,15 @@ class HierarchicalBLF(Controller):
         # wraps from +pi to -pi is a small step, not a full turn (not in the spec, needed).
         yd = x[0] + wrap_angle(ref.yaw - x[0])
         x[0], x[1] = p11 * x[0] + p12 * x[1] + g1 * yd, p21 * x[0] + p22 * x[1] + g2 * yd
-        ad_ = self._a_dirty
-        self._dx = [ad_ * self._dx[0] + (1 - ad_) * phi_d, ad_ * self._dx[1] + (1 - ad_) * theta_d]
+        if self._dirty:  # the dirty derivative's state (5.2), read only in that mode
+            ad_ = self._a_dirty
+            dx = self._dx
+            dx[0], dx[1] = ad_ * dx[0] + (1 - ad_) * phi_d, ad_ * dx[1] + (1 - ad_) * theta_d
         aa = self._a_alpha
         self._x_a = (
-            aa * xa[0] + (1 - aa) * alpha[0],
-            aa * xa[1] + (1 - aa) * alpha[1],
-            aa * xa[2] + (1 - aa) * alpha[2],
+            aa * xa[0] + (1 - aa) * a_p,
+            aa * xa[1] + (1 - aa) * a_q,
+            aa * xa[2] + (1 - aa) * a_r,
         )
         return forces
 

@@ -1,0 +1,597 @@
+# ruff: noqa: E402  (quadmj is imported after the sys.path fallback below)
+"""Where the time of a quadmj run goes, measured against the bare physics step.
+
+One run of this script times, as microseconds per physics step (median over repeats, after a
+warm-up), on the scenario given (default ``scenarios/hover_yaw.yaml``, RK4 at 1 kHz):
+
+  a. ``mj_step`` of the scene alone (same compiled model, from the ``hover`` keyframe, ctrl at
+     hover): the yardstick every other number is divided by;
+  b. the plant step as quadmj does it (``Plant.set_controls`` + ``Plant.step``);
+  c. the sensor layer alone (``SensorLayer.measure``): ideal sensors, the scenario's own, and
+     four noisy sensors with bias, sample rate and latency;
+  d. the scenario's controller alone (``update`` on the measurements and references of a recorded
+     closed-loop run, per tick and per physics step);
+  e. the reference ``Trajectory.sample`` and the scenario's ``Disturbances.sample``;
+  f. recording: ``write_recording`` of the episode (total / N); the in-loop row buffering (one
+     row of the step's floats packed into the preallocated buffer, as the run loop does it); the
+     post-loop assembly (episode arrays + metrics: ``simulate.run`` minus build and loop);
+  g. the whole closed loop: ``simulate.run`` without file output (the loop alone, and everything
+     after the build), and with the ``.rrd`` and metrics JSON written as ``python -m quadmj.run``
+     does; per step, as a ratio to (a) and as a realtime factor. The residual "loop minus
+     (b)-(e)" is what the loop costs beyond its parts timed alone: buffering, bookkeeping,
+     termination checks, and the parts running slower together than alone (shared caches).
+
+Start-up (importing quadmj and rerun in a fresh interpreter, and compiling the scenario's model)
+is reported separately and is not part of any per-step number.
+
+Every number is printed as us/step, as a ratio to (a) and (for whole runs) as a realtime factor,
+and written as JSON (``--out``, default ``benchmarks/results.json``). ``--quick`` is a CI smoke
+run (a 2 s episode, few repeats; well under 30 s). Nothing here asserts on timings: the numbers
+depend on the machine and on what else runs on it. See ``benchmarks/README.md``.
+
+Usage::
+
+    python benchmarks/perf.py [--quick] [--out PATH] [--scenario PATH] [--repeats N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import os
+import platform
+import statistics
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+REPO = Path(__file__).resolve().parent.parent
+try:
+    import quadmj
+except ImportError:  # running from a checkout without an install
+    sys.path.insert(0, str(REPO))
+    import quadmj
+
+import mujoco
+import numpy as np
+
+from quadmj.plant import apply_overrides, load_spec
+from quadmj.recording import write_recording
+from quadmj.run import write_outputs
+from quadmj.scenario import load_scenario
+from quadmj.sensors import IdealSensor, SensorLayer
+from quadmj.simulate import build, run
+from quadmj.trajectories import build_trajectory
+from quadmj.types import Measurement
+
+DEFAULT_SCENARIO = REPO / "scenarios" / "hover_yaw.yaml"
+DEFAULT_OUT = REPO / "benchmarks" / "results.json"
+QUICK_DURATION_S = 2.0
+
+
+# ---------------------------------------------------------------------------------------------
+# Timing helpers
+# ---------------------------------------------------------------------------------------------
+
+
+def time_per_step(
+    body: Callable[[], int], repeats: int, warmup: int = 1, setup: Callable[[], Any] | None = None
+) -> dict[str, Any]:
+    """Runs ``body`` (which returns how many steps it did) ``warmup + repeats`` times.
+
+    ``setup`` (not timed) runs before each call. Returns the median, minimum and every repeat in
+    microseconds per step.
+    """
+    samples = []
+    for k in range(warmup + repeats):
+        if setup is not None:
+            setup()
+        gc.collect()
+        t0 = time.perf_counter()
+        n = body()
+        dt = time.perf_counter() - t0
+        if k >= warmup:
+            samples.append(dt / n * 1e6)
+    return _summary(samples)
+
+
+def _summary(samples: list[float]) -> dict[str, Any]:
+    return {
+        "us_per_step": statistics.median(samples),
+        "min_us": min(samples),
+        "repeats_us": [round(s, 4) for s in samples],
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# The parts
+# ---------------------------------------------------------------------------------------------
+
+
+def bare_step(model: mujoco.MjModel, n: int, repeats: int) -> dict[str, Any]:
+    """(a) ``mj_step`` alone, from the hover keyframe with ctrl at hover."""
+    data = mujoco.MjData(model)
+    key = model.key("hover").id
+    step = mujoco.mj_step
+
+    def reset() -> None:
+        mujoco.mj_resetDataKeyframe(model, data, key)
+        mujoco.mj_forward(model, data)
+
+    def body() -> int:
+        for _ in range(n):
+            step(model, data)
+        return n
+
+    return time_per_step(body, repeats, setup=reset)
+
+
+def bare_forward(model: mujoco.MjModel, n: int, repeats: int) -> dict[str, Any]:
+    """``mj_forward`` alone (for reference: what the sensor refresh after a step costs)."""
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
+    fwd = mujoco.mj_forward
+
+    def body() -> int:
+        for _ in range(n):
+            fwd(model, data)
+        return n
+
+    return time_per_step(body, repeats)
+
+
+def plant_step(sc, n: int, repeats: int) -> dict[str, Any]:
+    """(b) ``Plant.set_controls`` + ``Plant.step`` at hover thrust."""
+    setup = build(sc)
+    plant = setup.plant
+    vh = plant.vehicle
+    cmd = (vh.mass * vh.gravity / 4.0,) * 4
+    init = sc.initial
+
+    def reset() -> None:
+        plant.reset(init.position, setup.initial_quaternion, init.velocity, init.angular_velocity)
+
+    def body() -> int:
+        set_controls, step = plant.set_controls, plant.step
+        for _ in range(n):
+            set_controls(cmd)
+            step()
+        return n
+
+    return time_per_step(body, repeats, setup=reset)
+
+
+NOISY = SimpleNamespace(
+    position=IdealSensor(noise_std=1e-4, bias_walk_std=1e-5, rate=200.0, latency=0.005),
+    accelerometer=IdealSensor(noise_std=0.02, bias_initial_std=0.05, bias_walk_std=1e-3),
+    gyro=IdealSensor(noise_std=1e-3, bias_initial_std=1e-3, bias_walk_std=1e-4, latency=0.002),
+    attitude=IdealSensor(noise_std=1e-3, rate=500.0, latency=0.002),
+)
+"""Every sensor noisy with a bias walk; position and attitude with a sample rate; three delayed."""
+
+
+def sensors(sc, n: int, repeats: int) -> dict[str, dict[str, Any]]:
+    """(c) ``SensorLayer.measure`` on the sensordata of the initial state."""
+    setup = build(sc)
+    plant = setup.plant
+    init = sc.initial
+    plant.reset(init.position, setup.initial_quaternion, init.velocity, init.angular_velocity)
+    sd = plant.data.sensordata
+    dt = sc.timestep
+    out = {}
+    for label, settings in (("ideal", None), ("scenario", sc.sensors), ("noisy", NOISY)):
+        holder: dict[str, SensorLayer] = {}
+
+        def fresh(settings=settings, holder=holder) -> None:
+            holder["s"] = SensorLayer(plant.layout, settings, dt, np.random.default_rng(0))
+
+        def body(holder=holder) -> int:
+            measure = holder["s"].measure
+            for i in range(n):
+                measure(i, i * dt, sd)
+            return n
+
+        out[label] = time_per_step(body, repeats, setup=fresh)
+    return out
+
+
+def controller(sc, episode, repeats: int) -> dict[str, Any]:
+    """(d) The controller's ``update`` alone, on the measurements of a recorded run.
+
+    The references are re-sampled from a fresh trajectory at the tick times. Per tick, and per
+    physics step (per tick / control substeps).
+    """
+    rows = episode.meta["tick_rows"]
+    s = episode.series
+    cols = [
+        s[k][rows].tolist()
+        for k in (
+            "measurement/position",
+            "measurement/specific_force",
+            "measurement/angular_rate",
+            "measurement/quaternion",
+        )
+    ]
+    dt = sc.timestep
+    meas = [
+        Measurement(j * dt, tuple(p), tuple(a), tuple(g), tuple(q))
+        for j, p, a, g, q in zip(rows, *cols, strict=True)
+    ]
+    traj = build_trajectory(dict(sc.reference), sc.reference_origin)
+    refs = [traj.sample(j * dt) for j in rows]
+    holder: dict[str, Any] = {}
+
+    def fresh() -> None:
+        ctrl = build(sc).controller
+        ctrl.reset(meas[0], refs[0])
+        holder["c"] = ctrl
+
+    def body() -> int:
+        update = holder["c"].update
+        for m, r in zip(meas, refs, strict=True):
+            update(m, r)
+        return len(meas)
+
+    per_tick = time_per_step(body, repeats, setup=fresh)
+    sub = sc.control_substeps
+    per_step = {k: v / sub for k, v in per_tick.items() if k != "repeats_us"}
+    per_step["repeats_us"] = [round(v / sub, 4) for v in per_tick["repeats_us"]]
+    per_step["per_tick_us"] = per_tick["us_per_step"]
+    per_step["ticks"] = len(meas)
+    return per_step
+
+
+def reference(sc, n: int, repeats: int) -> dict[str, Any]:
+    """(e) ``Trajectory.sample`` at the physics steps of the run."""
+    dt = sc.timestep
+    holder: dict[str, Any] = {}
+
+    def fresh() -> None:
+        holder["t"] = build_trajectory(dict(sc.reference), sc.reference_origin)
+
+    def body() -> int:
+        sample = holder["t"].sample
+        for i in range(n):
+            sample(i * dt)
+        return n
+
+    return time_per_step(body, repeats, setup=fresh)
+
+
+def disturbance(sc, n: int, repeats: int) -> dict[str, Any]:
+    """(e) The scenario's ``Disturbances.sample`` (zero, and not called, without disturbances)."""
+    holder: dict[str, Any] = {}
+
+    def fresh() -> None:
+        holder["d"] = build(sc).disturbances
+
+    def body() -> int:
+        dist = holder["d"]
+        if not dist.is_zero:
+            sample, dt = dist.sample, sc.timestep
+            for i in range(n):
+                sample(i * dt)
+        return n
+
+    return time_per_step(body, repeats, setup=fresh)
+
+
+def recording(result, repeats: int, tmp: Path) -> dict[str, Any]:
+    """(f) ``write_recording`` of the episode, per step (total / N)."""
+    n = len(result.episode)
+    path = tmp / "perf.rrd"
+
+    def body() -> int:
+        write_recording(path, result.episode, result.model)
+        return n
+
+    out = time_per_step(body, repeats)
+    out["bytes"] = path.stat().st_size
+    return out
+
+
+def row_buffering(sc, n: int, repeats: int) -> dict[str, Any]:
+    """(f) The run loop's per-step buffering: one row of the step's floats packed into a
+    preallocated float64 array with ``struct.pack_into``, exactly as ``simulate.run`` does it
+    (row layout: state, reference, measurement, command, forces, wrench, gyro torque, signals).
+    """
+    setup = build(sc)
+    plant, ctrl, sens, traj = setup.plant, setup.controller, setup.sensors, setup.trajectory
+    init = sc.initial
+    plant.reset(init.position, setup.initial_quaternion, init.velocity, init.angular_velocity)
+    d = plant.data
+    ref = traj.sample(0.0)
+    meas = sens.measure(0, 0.0, d.sensordata)
+    ctrl.reset(meas, ref)
+    cmd = ctrl.update(meas, ref)
+    sig = ctrl.signals()
+    plant.set_controls(cmd)
+    qa, va = plant.qpos_adr, plant.dof_adr
+    pos, vel = d.qpos[qa : qa + 7].tolist(), d.qvel[va : va + 6].tolist()
+    force = torque = (0.0, 0.0, 0.0)
+    width = 13 + 10 + 13 + 4 + 4 + 6 + 3 + len(sig)
+    rows = np.empty((n, width))
+    pack_row = struct.Struct(f"{width}d").pack_into
+    row_bytes = 8 * width
+
+    def body() -> int:
+        for i in range(n):
+            pack_row(
+                rows,
+                i * row_bytes,
+                *pos,
+                *vel,
+                *ref.position,
+                *ref.velocity,
+                *ref.acceleration,
+                ref.yaw,
+                *meas.position,
+                *meas.specific_force,
+                *meas.angular_rate,
+                *meas.quaternion,
+                *cmd,
+                *plant.forces,
+                *force,
+                *torque,
+                *plant.gyro_torque,
+                *sig,
+            )
+        return n
+
+    out = time_per_step(body, repeats)
+    out["row_width"] = width
+    return out
+
+
+def closed_loop(sc, repeats: int, tmp: Path) -> tuple[dict[str, Any], Any]:
+    """(g) ``simulate.run`` without and with file output; returns the numbers and a result."""
+    loop, whole, post, files = [], [], [], []
+    result = None
+    for k in range(1 + repeats):
+        gc.collect()
+        t0 = time.perf_counter()
+        result = run(sc, progress=False)
+        t1 = time.perf_counter()
+        write_outputs(result, tmp)
+        t2 = time.perf_counter()
+        n = len(result.episode)
+        if k == 0:
+            continue
+        loop.append(result.wall_s / n * 1e6)
+        whole.append((t1 - t0 - result.startup_s) / n * 1e6)
+        post.append((t1 - t0 - result.startup_s - result.wall_s) / n * 1e6)
+        files.append((t2 - t0 - result.startup_s) / n * 1e6)
+    assert result is not None
+    return {
+        "loop": _summary(loop),
+        "run": _summary(whole),
+        "post_loop": _summary(post),
+        "run_with_files": _summary(files),
+        "steps": len(result.episode),
+        "termination": result.termination.value,
+    }, result
+
+
+STARTUP_SNIPPET = r"""
+import json, sys, time
+t0 = time.perf_counter()
+import quadmj.simulate
+t1 = time.perf_counter()
+import quadmj.recording, quadmj.run
+t2 = time.perf_counter()
+from quadmj.scenario import load_scenario
+sc = load_scenario(sys.argv[1])
+t3 = time.perf_counter()
+quadmj.simulate.build(sc)
+t4 = time.perf_counter()
+print(json.dumps({"import_quadmj_s": t1 - t0, "import_recording_s": t2 - t1,
+                  "load_scenario_s": t3 - t2, "build_compile_s": t4 - t3, "total_s": t4 - t0}))
+"""
+
+
+def startup(scenario_path: Path, repeats: int) -> dict[str, Any]:
+    """Start-up in fresh interpreters: imports, scenario loading, model compile (build)."""
+    env = dict(os.environ)
+    # the quadmj this process imported, ahead of whatever PYTHONPATH says
+    root = str(Path(quadmj.__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    runs = []
+    for _ in range(repeats):
+        out = subprocess.run(
+            [sys.executable, "-c", STARTUP_SNIPPET, str(scenario_path)],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=True,
+        )
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    return {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+
+
+# ---------------------------------------------------------------------------------------------
+# Report
+# ---------------------------------------------------------------------------------------------
+
+
+def model_layout(sc):
+    """Where the sensors sit in ``sensordata`` for this scenario's model."""
+    return build(sc).plant.layout
+
+
+def _euler_model(sc) -> mujoco.MjModel:
+    spec = load_spec(sc.plant.model)
+    apply_overrides(spec, replace(sc.plant, integrator="Euler"), sc.timestep)
+    return spec.compile()
+
+
+def measure_all(scenario_path: Path, quick: bool, repeats: int | None) -> dict[str, Any]:
+    overrides = [f"duration={QUICK_DURATION_S}"] if quick else []
+    sc = load_scenario(scenario_path, overrides)
+    reps = repeats or (3 if quick else 7)
+    reps_slow = repeats or (2 if quick else 5)  # whole runs and recordings
+    n_steps = round(sc.duration / sc.timestep)
+    n_micro = 2000 if quick else 20000
+    model = build(sc).plant.model
+
+    with tempfile.TemporaryDirectory() as tmpdir:
+        tmp = Path(tmpdir)
+        loop, result = closed_loop(sc, reps_slow, tmp)
+        parts: dict[str, Any] = {}
+        parts["a_bare_mj_step"] = bare_step(model, n_micro, reps)
+        parts["b_plant_step"] = plant_step(sc, n_micro, reps)
+        for label, r in sensors(sc, n_micro, reps).items():
+            parts[f"c_sensors_{label}"] = r
+        parts["d_controller"] = controller(sc, result.episode, reps)
+        parts["e_reference_sample"] = reference(sc, n_micro, reps)
+        parts["e_disturbance_sample"] = disturbance(sc, n_micro, reps)
+        parts["f_write_recording"] = recording(result, reps_slow, tmp)
+        parts["f_in_loop_row_buffering"] = row_buffering(sc, n_micro, reps)
+        parts["f_post_loop_assembly"] = loop["post_loop"]
+        parts["g_closed_loop_loop_only"] = loop["loop"]
+        parts["g_closed_loop_run"] = loop["run"]
+        parts["g_closed_loop_with_files"] = loop["run_with_files"]
+        info = {
+            "bare_mj_step_euler": bare_step(_euler_model(sc), n_micro, reps),
+            "bare_mj_forward": bare_forward(model, n_micro, reps),
+        }
+    # What the loop spends beyond the parts (b)-(e) timed on their own: row buffering,
+    # termination checks, tick bookkeeping, the loop itself, and the parts running slower in the
+    # loop than alone (caches shared with MuJoCo and with each other).
+    ideal = SensorLayer(model_layout(sc), sc.sensors, sc.timestep, np.random.default_rng()).ideal
+    accounted = (
+        parts["b_plant_step"]["us_per_step"]
+        + parts["c_sensors_ideal" if ideal else "c_sensors_scenario"]["us_per_step"]
+        + parts["d_controller"]["us_per_step"]
+        + parts["e_reference_sample"]["us_per_step"]
+        + parts["e_disturbance_sample"]["us_per_step"]
+    )
+    residual = parts["g_closed_loop_loop_only"]["us_per_step"] - accounted
+    parts["g_loop_residual"] = {"us_per_step": residual}
+    bare = parts["a_bare_mj_step"]["us_per_step"]
+    for key, p in list(parts.items()) + list(info.items()):
+        p["ratio_to_bare"] = p["us_per_step"] / bare
+        if key in WHOLE_STEPS:  # simulated time / wall time
+            p["realtime_factor"] = sc.timestep * 1e6 / p["us_per_step"]
+    return {
+        "scenario": sc.name,
+        "quick": quick,
+        "steps": n_steps,
+        "timestep_s": sc.timestep,
+        "integrator": sc.plant.integrator,
+        "control_substeps": sc.control_substeps,
+        "repeats": reps,
+        "repeats_whole_runs": reps_slow,
+        "termination": loop["termination"],
+        "parts": parts,
+        "info": info,
+        "startup": startup(scenario_path, 1 if quick else 3),
+        "target": {
+            "closed_loop_with_files_ratio": parts["g_closed_loop_with_files"]["ratio_to_bare"],
+            "limit_ratio": 10.0,
+        },
+        "machine": {
+            "python": sys.version.split()[0],
+            "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+            "cpu_count": os.cpu_count(),
+            "mujoco": mujoco.__version__,
+            "numpy": np.__version__,
+        },
+        "unix_time": time.time(),
+    }
+
+
+WHOLE_STEPS = frozenset(
+    {
+        "a_bare_mj_step",
+        "b_plant_step",
+        "g_closed_loop_loop_only",
+        "g_closed_loop_run",
+        "g_closed_loop_with_files",
+        "bare_mj_step_euler",
+    }
+)
+"""The numbers that are a whole physics step (they get a realtime factor)."""
+
+LABELS = {
+    "a_bare_mj_step": "(a) bare mj_step",
+    "b_plant_step": "(b) plant step (set_controls + step)",
+    "c_sensors_ideal": "(c) sensors, ideal",
+    "c_sensors_scenario": "(c) sensors, the scenario's",
+    "c_sensors_noisy": "(c) sensors, noisy + rate + latency",
+    "d_controller": "(d) controller update (per step)",
+    "e_reference_sample": "(e) reference sample()",
+    "e_disturbance_sample": "(e) disturbance sample()",
+    "f_write_recording": "(f) write_recording (total/N)",
+    "f_in_loop_row_buffering": "(f) in-loop row buffering",
+    "f_post_loop_assembly": "(f) post-loop episode + metrics",
+    "g_loop_residual": "(g) loop minus (b)-(e) (residual)",
+    "g_closed_loop_loop_only": "(g) closed loop, run loop only",
+    "g_closed_loop_run": "(g) closed loop, simulate.run (no start-up)",
+    "g_closed_loop_with_files": "(g) closed loop + .rrd + metrics",
+}
+
+
+def report(res: dict[str, Any]) -> str:
+    lines = [
+        f"quadmj perf: scenario {res['scenario']}, {res['steps']} steps of "
+        f"{res['timestep_s'] * 1e3:g} ms, {res['integrator']}, control every "
+        f"{res['control_substeps']} step(s){' (quick)' if res['quick'] else ''}",
+        f"{'part':<42} {'us/step':>9} {'x bare':>8} {'realtime':>9}",
+    ]
+    lines.append("-" * len(lines[-1]))
+    for key, label in LABELS.items():
+        p = res["parts"][key]
+        rtf = p.get("realtime_factor")
+        rtf_s = f"{rtf:9.1f}" if rtf is not None else ""
+        lines.append(f"{label:<42} {p['us_per_step']:9.2f} {p['ratio_to_bare']:8.2f} {rtf_s:>9}")
+    d = res["parts"]["d_controller"]
+    lines.append(f"{'    controller per tick':<42} {d['per_tick_us']:9.2f}")
+    for key, label in (
+        ("bare_mj_step_euler", "bare mj_step, Euler"),
+        ("bare_mj_forward", "bare mj_forward"),
+    ):
+        p = res["info"][key]
+        lines.append(f"{'(info) ' + label:<42} {p['us_per_step']:9.2f} {p['ratio_to_bare']:8.2f}")
+    s = res["startup"]
+    lines.append(
+        "start-up (fresh interpreter, not per step): "
+        f"import quadmj.simulate {s['import_quadmj_s'] * 1e3:.0f} ms, "
+        f"+ recording/rerun {s['import_recording_s'] * 1e3:.0f} ms, "
+        f"load scenario {s['load_scenario_s'] * 1e3:.0f} ms, "
+        f"build + compile {s['build_compile_s'] * 1e3:.0f} ms"
+    )
+    tgt = res["target"]
+    lines.append(
+        f"closed loop with files = {tgt['closed_loop_with_files_ratio']:.2f} x the bare "
+        f"{res['integrator']} step "
+        f"(target <= {tgt['limit_ratio']:g} x; informational, not asserted)"
+    )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="CI smoke run: short episode, few repeats")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON output path")
+    p.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML")
+    p.add_argument("--repeats", type=int, default=None, help="timed repeats per part")
+    args = p.parse_args(argv)
+    res = measure_all(args.scenario, args.quick, args.repeats)
+    print(report(res))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(res, indent=2, allow_nan=False) + "\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
