@@ -194,13 +194,11 @@ def compute_metrics(
     if "controller/barrier_margin" in ep:
         out["barrier_margin_min"] = _f(ep["controller/barrier_margin"].min())
     out["rotor_saturation_fraction"] = float(ep["rotor/saturated"].mean())
-    ticks = ep.meta.get("tick_rows")
+    sub = int(ep.meta.get("control_substeps", 1))  # the controller ticked every sub rows
     if "controller/saturated" in ep:
-        sat = ep["controller/saturated"]
-        out["allocation_saturation_fraction"] = float(sat[ticks].mean() if ticks else sat.mean())
+        out["allocation_saturation_fraction"] = float(ep["controller/saturated"][::sub].mean())
     if "controller/guard" in ep:
-        gd = ep["controller/guard"]
-        out["guard_fraction"] = float(gd[ticks].mean() if ticks else gd.mean())
+        out["guard_fraction"] = float(ep["controller/guard"][::sub].mean())
     w = ep["rotor/speed"]
     out["rotor_speed_max_rad_s"] = _f(w.max())
     out["rotor_speed_min_rad_s"] = _f(w.min())

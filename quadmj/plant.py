@@ -16,7 +16,8 @@ What happens in one :meth:`Plant.step` (state x_i at time t_i, command u_i alrea
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -52,6 +53,24 @@ INTEGRATORS = {
 
 class ModelError(ValueError):
     """The MJCF does not describe a quadmj quadrotor (missing element, inconsistent numbers)."""
+
+
+@contextmanager
+def mujoco_warnings() -> Iterator[list[str]]:
+    """Collects MuJoCo's warnings (e.g. "Nan, Inf or huge value in QACC") into a list.
+
+    Without a handler MuJoCo appends them to ``MUJOCO_LOG.TXT`` in the working directory and,
+    for a diverging state, silently resets the simulation to ``qpos0``: a run would teleport
+    instead of stopping. The handler is process-global in MuJoCo, so the previous one is
+    restored on exit.
+    """
+    caught: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(caught.append)
+    try:
+        yield caught
+    finally:
+        mujoco.set_mju_user_warning(previous)
 
 
 class PlantOverrides(Protocol):

@@ -109,7 +109,10 @@ def second_order_zoh(
     return (e[0, 0], e[0, 1], e[1, 0], e[1, 1]), (e[0, 2], e[1, 2])
 
 
+_LN2 = math.log(2.0)
+
+
 def log_cosh(x: float) -> float:
-    """ln cosh(x) without overflow."""
+    """ln cosh(x) without overflow: |x| + ln(1 + e^(-2|x|)) - ln 2."""
     ax = abs(x)
-    return ax + math.log1p(math.exp(-2.0 * ax)) - math.log(2.0)
+    return ax + math.log1p(math.exp(-2.0 * ax)) - _LN2

@@ -25,13 +25,13 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass
 from operator import itemgetter
 from typing import Protocol
 
 import numpy as np
 
 from quadmj.plant import SensorLayout
+from quadmj.scenario import SensorConfig
 from quadmj.types import Measurement
 
 
@@ -45,18 +45,7 @@ class SensorSettings(Protocol):
     latency: float
 
 
-@dataclass(frozen=True, slots=True)
-class IdealSensor:
-    """Settings of a perfect sensor (the default)."""
-
-    noise_std: float = 0.0
-    bias_walk_std: float = 0.0
-    bias_initial_std: float = 0.0
-    rate: float | None = None
-    latency: float = 0.0
-
-
-IDEAL = IdealSensor()
+IDEAL = SensorConfig()  # a perfect sensor: the scenario's defaults
 
 
 def steps_per(period: float, dt: float, what: str) -> int:

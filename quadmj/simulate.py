@@ -18,11 +18,11 @@ Only this module and :mod:`quadmj.plant` handle ``MjData``. A controller gets ``
 from __future__ import annotations
 
 import enum
+import functools
 import math
 import struct
 import sys
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,7 +37,7 @@ from quadmj.disturbances import build_disturbances
 from quadmj.episode import Episode
 from quadmj.errors import ConfigError, InitialStateError
 from quadmj.metrics import compute_metrics, evaluate_thresholds
-from quadmj.plant import Plant, apply_overrides, load_spec, vehicle_params
+from quadmj.plant import Plant, apply_overrides, load_spec, mujoco_warnings, vehicle_params
 from quadmj.rotations import euler_from_quat, quat_from_euler
 from quadmj.scenario import Scenario
 from quadmj.sensors import SensorLayer
@@ -126,6 +126,7 @@ class Result:
         }
 
 
+@functools.cache
 def git_commit() -> str | None:
     """The repository's HEAD commit, if quadmj runs from a git checkout (None otherwise)."""
     import subprocess
@@ -175,7 +176,8 @@ def build(scenario: Scenario) -> Setup:
     """Compiles the plant, the nominal model, the controller, reference, disturbances, sensors.
 
     Raises:
-      ConfigError: for inconsistent settings found only now (e.g. an oracle channel missing).
+      ConfigError: for inconsistent settings found only now (e.g. a scaled inertia that no
+        longer compiles).
     """
     spec = load_spec(scenario.plant.model)
     nominal = vehicle_params(spec.compile())
@@ -186,21 +188,8 @@ def build(scenario: Scenario) -> Setup:
         raise ConfigError("plant", f"the overridden model does not compile: {exc}") from exc
     plant = Plant(model)
     told = plant.vehicle if scenario.plant.controller_model == "actual" else nominal
+    # The scenario loader has checked the oracle channels against the controller's declaration.
     cls = registry.get(scenario.controller.name)
-    missing = [c for c in cls.oracle_channels if c not in scenario.controller.oracle]
-    if missing:
-        raise ConfigError(
-            "controller.oracle",
-            f"controller '{cls.name}' needs the oracle channel(s) {', '.join(missing)}; enable "
-            f"them explicitly with `oracle: [{', '.join(missing)}]` (results are then marked "
-            "uses_velocity: true)",
-        )
-    extra = [c for c in scenario.controller.oracle if c not in cls.oracle_channels]
-    if extra:
-        raise ConfigError(
-            "controller.oracle",
-            f"controller '{cls.name}' uses no oracle channel {', '.join(extra)}; remove it",
-        )
     gains = cls.validate_gains(dict(scenario.controller.gains))
     controller = cls(told, gains, scenario.control_period)
     # One seed, independent streams: adding a disturbance does not change the sensor noise.
@@ -216,26 +205,30 @@ def build(scenario: Scenario) -> Setup:
     return Setup(scenario, plant, nominal, controller, trajectory, disturbances, sensors, quat)
 
 
-ProgressFn = Callable[[float], None]
+class _ProgressBar:
+    """A one-line progress bar on stderr, shown once a run has taken more than ~2 s of wall
+    time (or at once when forced), and only when stderr is a terminal."""
 
+    WIDTH = 30
 
-def _progress_bar(total_s: float) -> tuple[ProgressFn, Callable[[], None]] | None:
-    """A tiny stderr progress bar, only when stderr is a terminal."""
-    if not sys.stderr.isatty():
-        return None
-    width = 30
+    def __init__(self, total_s: float, force: bool):
+        self.total_s = total_s
+        self.shown = force
+        self.t0 = time.perf_counter()
 
-    def show(t: float) -> None:
-        frac = min(t / total_s, 1.0) if total_s > 0 else 1.0
-        n = int(frac * width)
-        sys.stderr.write(f"\r  [{'#' * n}{'.' * (width - n)}] {t:7.2f}/{total_s:.2f} s sim")
+    def update(self, t: float) -> None:
+        if not self.shown and time.perf_counter() - self.t0 < 2.0:
+            return
+        self.shown = True
+        frac = min(t / self.total_s, 1.0) if self.total_s > 0 else 1.0
+        n = int(frac * self.WIDTH)
+        sys.stderr.write(f"\r  [{'#' * n}{'.' * (self.WIDTH - n)}] {t:7.2f}/{self.total_s:.2f} s")
         sys.stderr.flush()
 
-    def done() -> None:
-        sys.stderr.write("\r" + " " * (width + 40) + "\r")
-        sys.stderr.flush()
-
-    return show, done
+    def close(self) -> None:
+        if self.shown:
+            sys.stderr.write("\r" + " " * (self.WIDTH + 40) + "\r")
+            sys.stderr.flush()
 
 
 def run(scenario: Scenario, progress: bool | None = None) -> Result:
@@ -243,8 +236,8 @@ def run(scenario: Scenario, progress: bool | None = None) -> Result:
 
     Args:
       scenario: a validated scenario (``quadmj.scenario.load_scenario``).
-      progress: show a progress bar on stderr (default: when stderr is a terminal and the run is
-        expected to take more than about two seconds).
+      progress: True shows a progress bar on stderr from the start, False never; None (default)
+        shows it once the run has taken about two seconds. Only when stderr is a terminal.
 
     Raises:
       ConfigError, InitialStateError: bad input found while building (nothing has run yet).
@@ -292,9 +285,11 @@ def run(scenario: Scenario, progress: bool | None = None) -> Result:
     cmd = (0.0, 0.0, 0.0, 0.0)
     sig: tuple = ()
     reason = Termination.COMPLETED
-    bar = _progress_bar(sc.duration) if progress is not False else None
-    if progress is None and bar is not None and sc.duration < 2.0:
-        bar = None
+    bar = (
+        _ProgressBar(sc.duration, force=bool(progress))
+        if progress is not False and sys.stderr.isatty()
+        else None
+    )
     perf = time.perf_counter_ns
     # Resolved once: bound methods and views into MjData (its buffers never move).
     sample, measure, update, signals = traj.sample, sens.measure, ctrl.update, ctrl.signals
@@ -305,79 +300,83 @@ def run(scenario: Scenario, progress: bool | None = None) -> Result:
     pos = qpos.tolist()  # x_i's position and attitude, read once per step
     t_loop = time.perf_counter()
     i = 0
-    try:
-        for i in range(n_steps):
-            t = i * dt
-            vel = qvel.tolist()
-            if i:
-                ref = sample(t)
-                meas = measure(i, t, sensordata)
-            if i % sub == 0:
-                if oracle_on:
-                    ctrl.observe_oracle(Oracle((vel[0], vel[1], vel[2])))
-                t0 = perf()
-                cmd = update(meas, ref)
-                ticks_ns.append(perf() - t0)
-                sig = signals()
-            if not dist_zero:  # otherwise xfrc_applied stays zero from the reset
-                force, torque = dist.sample(t)
-                plant.set_disturbance(force, torque)
-            set_controls(cmd)
-            pack_row(
-                rows,
-                i * row_bytes,
-                *pos,
-                *vel,
-                *ref.position,
-                *ref.velocity,
-                *ref.acceleration,
-                ref.yaw,
-                *meas.position,
-                *meas.specific_force,
-                *meas.angular_rate,
-                *meas.quaternion,
-                *cmd,
-                *plant.forces,
-                *force,
-                *torque,
-                *plant.gyro_torque,
-                *sig,
-            )
-            if check_barrier and ctrl.barrier_crossed():
-                reason = Termination.BARRIER_CROSSED
-                break
-            step()
-            pos = qpos.tolist()
-            x, y, z = pos[0], pos[1], pos[2]
-            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-                reason = Termination.NON_FINITE
-                break
-            p = ref.position
-            ex, ey, ez = x - p[0], y - p[1], z - p[2]
-            if ex * ex + ey * ey + ez * ez > fly2:
-                reason = Termination.FLY_AWAY
-                break
-            if ground is not None and (z < ground or (d.ncon and plant.floor_contact())):
-                reason = Termination.GROUND_CONTACT
-                break
-            if bar is not None and i % 2000 == 0:
-                bar[0](t)
-    except struct.error as exc:
-        # a value of the row is not a float, or the controller's signals have the wrong size
-        raise ValueError(
-            f"step {i}: cannot record the row ({exc}); controller '{ctrl.name}' must return "
-            f"{sum(ctrl.signal_sizes)} floats from signals() (signal_sizes) and 4 from update()"
-        ) from exc
+    with mujoco_warnings() as warned:
+        try:
+            for i in range(n_steps):
+                t = i * dt
+                vel = qvel.tolist()
+                if i:
+                    ref = sample(t)
+                    meas = measure(i, t, sensordata)
+                if i % sub == 0:
+                    if oracle_on:
+                        ctrl.observe_oracle(Oracle((vel[0], vel[1], vel[2])))
+                    t0 = perf()
+                    cmd = update(meas, ref)
+                    ticks_ns.append(perf() - t0)
+                    sig = signals()
+                if not dist_zero:  # otherwise xfrc_applied stays zero from the reset
+                    force, torque = dist.sample(t)
+                    plant.set_disturbance(force, torque)
+                set_controls(cmd)
+                pack_row(
+                    rows,
+                    i * row_bytes,
+                    *pos,
+                    *vel,
+                    *ref.position,
+                    *ref.velocity,
+                    *ref.acceleration,
+                    ref.yaw,
+                    *meas.position,
+                    *meas.specific_force,
+                    *meas.angular_rate,
+                    *meas.quaternion,
+                    *cmd,
+                    *plant.forces,
+                    *force,
+                    *torque,
+                    *plant.gyro_torque,
+                    *sig,
+                )
+                if check_barrier and ctrl.barrier_crossed():
+                    reason = Termination.BARRIER_CROSSED
+                    break
+                step()
+                if warned:  # MuJoCo found a non-finite or huge state (and reset it): diverged
+                    reason = Termination.NON_FINITE
+                    break
+                pos = qpos.tolist()
+                x, y, z = pos[0], pos[1], pos[2]
+                if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+                    reason = Termination.NON_FINITE
+                    break
+                p = ref.position
+                ex, ey, ez = x - p[0], y - p[1], z - p[2]
+                if ex * ex + ey * ey + ez * ez > fly2:
+                    reason = Termination.FLY_AWAY
+                    break
+                if ground is not None and (z < ground or (d.ncon and plant.floor_contact())):
+                    reason = Termination.GROUND_CONTACT
+                    break
+                if bar is not None and i % 2000 == 0:
+                    bar.update(t)
+        except struct.error as exc:
+            # a value of the row is not a float, or the controller's signals have the wrong size
+            raise ValueError(
+                f"step {i}: cannot record the row ({exc}); controller '{ctrl.name}' must return "
+                f"{sum(ctrl.signal_sizes)} floats from signals() (signal_sizes) and 4 from update()"
+            ) from exc
     wall_s = time.perf_counter() - t_loop
     if bar is not None:
-        bar[1]()
+        bar.close()
     n_rows = i + 1 if n_steps else 0  # every iteration records its row before it can stop
     sim_time = n_rows * dt
     episode = _episode(setup, rows[:n_rows])
     episode.meta.update(
         {
             "simulated_time_s": sim_time,
-            "tick_rows": list(range(0, n_rows, sub)),  # the rows at which the controller ticked
+            "control_substeps": sub,  # the controller ticked at rows 0, sub, 2 sub, ...
             "termination": {"reason": reason.value, "message": _MESSAGES[reason]},
         }
     )
@@ -395,6 +394,8 @@ def run(scenario: Scenario, progress: bool | None = None) -> Result:
     msg = _MESSAGES[reason]
     if reason.early:
         msg = f"{msg} at t = {sim_time:.3f} s"
+    if warned:
+        msg = f"{msg} (MuJoCo: {warned[0].strip()})"
     episode.meta["metrics"] = metrics
     episode.meta["termination"]["message"] = msg
     return Result(

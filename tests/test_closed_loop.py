@@ -165,6 +165,15 @@ def test_unstable_gains_end_as_non_finite_or_fly_away_with_outputs(tmp_path):
     assert ep.meta["termination"]["reason"] == doc["termination"]["reason"]
 
 
+def test_mujoco_divergence_stops_the_run_and_writes_no_log(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    sc = load_scenario(SCENARIOS / "step_x.yaml", ["initial.angular_velocity=[1.0e+12, 0, 0]"])
+    r = run(sc)
+    assert r.termination is Termination.NON_FINITE
+    assert "MuJoCo" in r.message and "QVEL" in r.message
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
 def test_ground_contact_terminates():
     sc = load_scenario(
         SCENARIOS / "hover_yaw.yaml",

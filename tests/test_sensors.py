@@ -2,33 +2,16 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pytest
 
 from quadmj.plant import SensorLayout
+from quadmj.scenario import SensorConfig as S
+from quadmj.scenario import SensorsConfig as Settings
 from quadmj.sensors import SensorLayer, steps_per
 
 DT = 0.001
 LAYOUT = SensorLayout(position=(0, 3), accelerometer=(3, 3), gyro=(6, 3), attitude=(9, 4))
-
-
-@dataclass(frozen=True)
-class S:
-    noise_std: float = 0.0
-    bias_walk_std: float = 0.0
-    bias_initial_std: float = 0.0
-    rate: float | None = None
-    latency: float = 0.0
-
-
-@dataclass(frozen=True)
-class Settings:
-    position: S = S()
-    accelerometer: S = S()
-    gyro: S = S()
-    attitude: S = S()
 
 
 def _truth(i: int) -> np.ndarray:
