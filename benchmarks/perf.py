@@ -50,7 +50,6 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
@@ -66,8 +65,8 @@ import numpy as np
 from quadmj.plant import apply_overrides, load_spec
 from quadmj.recording import write_recording
 from quadmj.run import write_outputs
-from quadmj.scenario import load_scenario
-from quadmj.sensors import IdealSensor, SensorLayer
+from quadmj.scenario import SensorConfig, SensorsConfig, load_scenario
+from quadmj.sensors import SensorLayer
 from quadmj.simulate import build, run
 from quadmj.trajectories import build_trajectory
 from quadmj.types import Measurement
@@ -169,11 +168,11 @@ def plant_step(sc, n: int, repeats: int) -> dict[str, Any]:
     return time_per_step(body, repeats, setup=reset)
 
 
-NOISY = SimpleNamespace(
-    position=IdealSensor(noise_std=1e-4, bias_walk_std=1e-5, rate=200.0, latency=0.005),
-    accelerometer=IdealSensor(noise_std=0.02, bias_initial_std=0.05, bias_walk_std=1e-3),
-    gyro=IdealSensor(noise_std=1e-3, bias_initial_std=1e-3, bias_walk_std=1e-4, latency=0.002),
-    attitude=IdealSensor(noise_std=1e-3, rate=500.0, latency=0.002),
+NOISY = SensorsConfig(
+    position=SensorConfig(noise_std=1e-4, bias_walk_std=1e-5, rate=200.0, latency=0.005),
+    accelerometer=SensorConfig(noise_std=0.02, bias_initial_std=0.05, bias_walk_std=1e-3),
+    gyro=SensorConfig(noise_std=1e-3, bias_initial_std=1e-3, bias_walk_std=1e-4, latency=0.002),
+    attitude=SensorConfig(noise_std=1e-3, rate=500.0, latency=0.002),
 )
 """Every sensor noisy with a bias walk; position and attitude with a sample rate; three delayed."""
 
@@ -209,7 +208,7 @@ def controller(sc, episode, repeats: int) -> dict[str, Any]:
     The references are re-sampled from a fresh trajectory at the tick times. Per tick, and per
     physics step (per tick / control substeps).
     """
-    rows = episode.meta["tick_rows"]
+    rows = list(range(0, len(episode), episode.meta["control_substeps"]))  # the tick rows
     s = episode.series
     cols = [
         s[k][rows].tolist()

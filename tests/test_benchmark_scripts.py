@@ -1,0 +1,34 @@
+"""The benchmark script runs (a smoke test: nothing here asserts on timings)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_perf_quick_runs_and_reports_every_part(tmp_path):
+    out = tmp_path / "perf.json"
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "perf.py"), "--quick", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(out.read_text())
+    assert {
+        "a_bare_mj_step",
+        "b_plant_step",
+        "c_sensors_ideal",
+        "d_controller",
+        "e_reference_sample",
+        "f_write_recording",
+        "g_closed_loop_with_files",
+    } <= set(doc["parts"])
+    assert doc["termination"] == "completed"
+    assert "startup" in doc and "target" in doc
