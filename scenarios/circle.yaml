@@ -4,7 +4,7 @@ description: >
   2 s minimum-jerk spin-up, constant yaw, 20 s. Probes x/y tracking with a persistent
   acceleration feed-forward: the position loop must turn the reference acceleration into tilt
   through the command filters, and any lag there shows up as a radial error. With the paper's
-  gains expect millimetre errors and no saturation.
+  gains expect about 0.14 mm at most and no saturation.
 duration: 20.0
 initial:
   position: [0.0, 0.0, 2.0]

@@ -2,7 +2,7 @@ name: figure8
 description: >
   Figure-8 (lemniscate of Gerono, 1 m by 0.5 m half-extents, 8 s per loop) after a 2 s smooth
   start, yaw following the heading, 20 s. Both horizontal axes and the yaw are excited at once,
-  with reversing accelerations. Expect millimetre errors with the paper's gains.
+  with reversing accelerations. Expect about 0.3 mm at most with the paper's gains, no saturation.
 duration: 20.0
 initial:
   position: [0.0, 0.0, 2.0]

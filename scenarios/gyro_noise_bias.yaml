@@ -3,8 +3,8 @@ description: >
   Gyro with 0.01 rad/s white noise, a 0.005 rad/s initial bias per axis and a 1e-4 rad/s/sqrt(s)
   bias walk, plus 1 mrad attitude noise, on a hover with a 1 m x step (10 s). The rate loop
   feeds the gyro through K_e = 7 N m s, so noise shows in the rotor speeds; an uncompensated
-  bias is a constant torque the attitude loop's proportional action must hold. Expect millimetre
-  errors.
+  bias is a constant torque the attitude loop's proportional action must hold. Expect about
+  0.5 mm at most and attitude errors of 1-2 mrad.
 duration: 10.0
 seed: 3
 initial:

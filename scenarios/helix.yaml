@@ -2,7 +2,7 @@ name: helix
 description: >
   Helix: a 1 m circle every 8 s climbing at 0.1 m/s after a 2 s smooth start, 20 s. Adds a
   steady vertical velocity to the circle; the z loop has no integral action but the climb needs
-  only feed-forward. Expect millimetre errors.
+  only feed-forward. Expect about 0.14 mm at most, as on the circle.
 duration: 20.0
 initial:
   position: [0.0, 0.0, 1.0]

@@ -3,7 +3,8 @@ description: >
   Rotor speed limited to 637.7 rad/s, a thrust-to-weight ratio of 2 (the default 1000 rad/s gives
   4.9), on the 0.2 rad initial roll (10 s); the controller is told the limits (controller_model:
   actual) so its allocation keeps thrust before tilt before yaw. Halves the collective headroom the
-  saturated recovery leans on. Expect recovery with a larger y excursion than roll_0p2.
+  saturated recovery leans on. Measured: it recovers much like roll_0p2 (12.8 mm peak in y) but
+  with the rotors at a limit twice as often (7 % of the time).
 duration: 10.0
 initial:
   position: [0.0, 0.0, 2.0]
