@@ -37,8 +37,8 @@ from typing import Any
 
 import numpy as np
 
+from quadmj._checks import _check_keys, _fmt, _mapping, _number, _to_float, _vec3
 from quadmj.errors import ConfigError
-from quadmj.trajectories import _check_keys, _fmt, _mapping, _number, _to_float, _vec3
 from quadmj.types import Vec3
 
 __all__ = [
