@@ -256,3 +256,24 @@ def test_cli_bad_input_is_one_line_exit_2(args, needle, tmp_path):
     assert len(lines) == 1, proc.stderr
     assert needle in lines[0]
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    "period, stable", [(0.002, True), (0.006, True), (0.008, False), (0.010, False)]
+)
+def test_control_period_limit_matches_the_zero_order_hold_analysis(period, stable):
+    """CONTROL_SPEC 7: the rate loop K_e/I_x = 292 rad/s needs K_e h/I_x < 2 (h < 6.9 ms); the
+    reference is clean at 1-6 ms and falls into a saturating limit cycle at 7, 8 and 10 ms."""
+    r = run(
+        load_scenario(
+            SCENARIOS / "roll_0p2.yaml",
+            [f"control_period={period}", "duration=5", "termination.check_barrier=false"],
+        )
+    )
+    sat = r.metrics["rotor_saturation_fraction"]
+    last_second = r.episode["rotor/saturated"][-1000:]
+    if stable:
+        assert sat < 0.15 and last_second.max() == 0.0
+        assert r.metrics["position_error_final_m"] < 1e-6
+    else:
+        assert sat > 0.5 and last_second.mean() > 0.5
