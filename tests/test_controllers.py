@@ -353,3 +353,25 @@ def test_refuses_to_start_outside_the_barrier():
 
 def test_entry_point_group_lists_the_builtin_controllers():
     assert {"hierarchical_blf", "lee_oracle", "lee_estimated"} <= set(registry.available())
+
+
+def test_a_third_party_package_adds_a_controller_through_the_entry_point_group(
+    tmp_path, monkeypatch
+):
+    """A package on sys.path that declares a quadmj.controllers entry point is found by name."""
+    pkg = tmp_path / "thirdparty_ctrl.py"
+    pkg.write_text(
+        "from quadmj.controllers.hierarchical_blf import HierarchicalBLF\n"
+        "class Mine(HierarchicalBLF):\n"
+        "    name = 'thirdparty_blf'\n"
+    )
+    dist = tmp_path / "thirdparty_ctrl-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: thirdparty-ctrl\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text(
+        "[quadmj.controllers]\nthirdparty_blf = thirdparty_ctrl:Mine\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert "thirdparty_blf" in registry.available()
+    cls = registry.get("thirdparty_blf")
+    assert cls.__name__ == "Mine" and cls.validate_gains({})["kp"] == (160.0,) * 3
