@@ -143,7 +143,6 @@ class HierarchicalBLF(Controller):
         self._ir = vehicle.rotor_inertia
         self._ik = 1.0 / vehicle.thrust_factor
         self._alloc = (vehicle.arm, vehicle.kappa, vehicle.force_min, vehicle.force_max)
-        self._state_ready = False
         self._crossed = False
         self._signals: tuple[float, ...] = ()
 
@@ -253,7 +252,6 @@ class HierarchicalBLF(Controller):
                     f"|e| < {kb} rad (kb_{'phi' if name == 'roll' else 'theta'}): the paper's "
                     "Lemma 1 needs the initial error inside the barrier"
                 )
-        self._state_ready = True
 
     def update(self, meas: Measurement, ref: Reference) -> tuple[float, float, float, float]:
         """One tick of CONTROL_SPEC section 7."""
