@@ -26,7 +26,7 @@ import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
-from types import MappingProxyType, ModuleType
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -709,18 +709,9 @@ def _thaw(value: Any) -> Any:
 
 
 # --------------------------------------------------------------------------------------------
-# Optional collaborators (used when importable)
+# Collaborators: the modules that own the reference, disturbance, controller and metric schemas.
+# Imported when used (not at import time) so that tests can substitute them in sys.modules.
 # --------------------------------------------------------------------------------------------
-
-
-def _optional_module(name: str) -> ModuleType | None:
-    """Import ``name``; None only if that module (or a parent package) does not exist."""
-    try:
-        return importlib.import_module(name)
-    except ModuleNotFoundError as err:
-        if err.name is not None and (name == err.name or name.startswith(err.name + ".")):
-            return None
-        raise
 
 
 # --------------------------------------------------------------------------------------------
@@ -957,12 +948,11 @@ def _termination(section: dict[str, Any]) -> TerminationConfig:
 
 
 def _disturbances(section: dict[str, Any], dt: float, seed: int) -> Mapping[str, Any]:
-    module = _optional_module("quadmj.disturbances")
-    if module is not None:
-        try:
-            module.build_disturbances(_thaw(section), dt, np.random.default_rng(seed))
-        except ConfigError as err:
-            raise err.under("disturbances") from None
+    module = importlib.import_module("quadmj.disturbances")
+    try:
+        module.build_disturbances(_thaw(section), dt, np.random.default_rng(seed))
+    except ConfigError as err:
+        raise err.under("disturbances") from None
     return _freeze(section)
 
 
@@ -972,12 +962,11 @@ def _reference(raw: Any, initial_position: Vec3) -> tuple[Mapping[str, Any], Vec
     section = _mapping(raw, "reference")
     origin_raw = section.pop("origin", None)
     origin = initial_position if origin_raw is None else _vec3(origin_raw, "reference.origin")
-    module = _optional_module("quadmj.trajectories")
-    if module is not None:
-        try:
-            module.build_trajectory(_thaw(section), origin)
-        except ConfigError as err:
-            raise err.under("reference") from None
+    module = importlib.import_module("quadmj.trajectories")
+    try:
+        module.build_trajectory(_thaw(section), origin)
+    except ConfigError as err:
+        raise err.under("reference") from None
     return _freeze(section), origin
 
 
@@ -985,28 +974,25 @@ def _controller(section: dict[str, Any]) -> ControllerConfig:
     _check_keys(section, "controller", _schema_keys(ControllerConfig))
     name = _string(_get(section, ControllerConfig, "name"), "controller.name", nonempty=True)
     gains_raw = _mapping(section.get("gains"), "controller.gains")
-    gains: Any = gains_raw
-    cls: Any = None
-    registry = _optional_module("quadmj.controllers.registry")
-    if registry is not None:
-        available = list(registry.available())
-        if name not in available:
-            raise ConfigError(
-                "controller.name",
-                f"unknown controller {name!r}; available: {', '.join(sorted(available))}",
-            )
-        try:
-            cls = registry.get(name)
-        except ConfigError as err:
-            raise err.under("controller") from None
-        except ImportError as err:  # a registered plugin whose module is missing or broken
-            raise ConfigError(
-                "controller.name", f"controller {name!r} could not be imported: {err}"
-            ) from err
-        try:
-            gains = cls.validate_gains(_thaw(gains_raw))
-        except ConfigError as err:
-            raise err.under("controller.gains") from None
+    registry = importlib.import_module("quadmj.controllers.registry")
+    available = list(registry.available())
+    if name not in available:
+        raise ConfigError(
+            "controller.name",
+            f"unknown controller {name!r}; available: {', '.join(sorted(available))}",
+        )
+    try:
+        cls = registry.get(name)
+    except ConfigError as err:
+        raise err.under("controller") from None
+    except ImportError as err:  # a registered plugin whose module is missing or broken
+        raise ConfigError(
+            "controller.name", f"controller {name!r} could not be imported: {err}"
+        ) from err
+    try:
+        gains = cls.validate_gains(_thaw(gains_raw))
+    except ConfigError as err:
+        raise err.under("controller.gains") from None
 
     oracle_raw = _get(section, ControllerConfig, "oracle")
     oracle_raw = [] if oracle_raw is None else oracle_raw
@@ -1025,34 +1011,32 @@ def _controller(section: dict[str, Any]) -> ControllerConfig:
     if len(set(oracle_raw)) != len(oracle_raw):
         raise ConfigError("controller.oracle", f"repeated channel in {_show(oracle_raw)}")
 
-    if cls is not None:
-        uses = tuple(getattr(cls, "oracle_channels", ()))
-        needed = [c for c in uses if c not in oracle_raw]
-        if needed:
-            raise _CrossError(
-                "controller.oracle",
-                f"controller {name!r} reads ground truth through oracle channel(s) "
-                f"{', '.join(needed)}; enable them with controller.oracle: [{', '.join(needed)}] "
-                "(results are then marked uses_velocity: true)",
-                ["controller.name"],
-            )
-        extra = [c for c in oracle_raw if c not in uses]
-        if extra:
-            raise _CrossError(
-                "controller.oracle",
-                f"controller {name!r} uses no oracle channel {', '.join(extra)}; remove it",
-                ["controller.name"],
-            )
+    uses = tuple(getattr(cls, "oracle_channels", ()))
+    needed = [c for c in uses if c not in oracle_raw]
+    if needed:
+        raise _CrossError(
+            "controller.oracle",
+            f"controller {name!r} reads ground truth through oracle channel(s) "
+            f"{', '.join(needed)}; enable them with controller.oracle: [{', '.join(needed)}] "
+            "(results are then marked uses_velocity: true)",
+            ["controller.name"],
+        )
+    extra = [c for c in oracle_raw if c not in uses]
+    if extra:
+        raise _CrossError(
+            "controller.oracle",
+            f"controller {name!r} uses no oracle channel {', '.join(extra)}; remove it",
+            ["controller.name"],
+        )
     return ControllerConfig(name=name, gains=_freeze(gains), oracle=tuple(oracle_raw))
 
 
 def _thresholds(section: dict[str, Any]) -> Mapping[str, float | tuple[float, ...]]:
-    metrics = _optional_module("quadmj.metrics")
-    known = getattr(metrics, "KNOWN_METRICS", None) if metrics is not None else None
+    known = importlib.import_module("quadmj.metrics").KNOWN_METRICS
     out: dict[str, float | tuple[float, ...]] = {}
     for name, limit in section.items():
         key = _join("thresholds", name)
-        if known is not None and name not in known:
+        if name not in known:
             raise ConfigError(key, f"unknown metric; known metrics: {', '.join(sorted(known))}")
         if _is_number(limit):
             out[name] = float(limit)
