@@ -125,35 +125,16 @@ def test_same_scenario_and_seed_give_identical_metrics():
 def test_unstable_gains_end_as_non_finite_or_fly_away_with_outputs(tmp_path):
     from quadmj.run import main
 
-    code = main(
-        [
-            str(SCENARIOS / "step_x.yaml"),
-            "--out",
-            str(tmp_path),
-            "--no-progress",
-            "--set",
-            "controller.gains.K_e=-7",
-            "--set",
-            "termination.check_barrier=false",
-        ]
-    )
-    assert code == 2  # negative gains are bad input, not an experiment
+    def run_cli(*overrides: str) -> int:
+        args = [str(SCENARIOS / "step_x.yaml"), "--out", str(tmp_path), "--no-progress"]
+        for ov in ("termination.check_barrier=false", *overrides):
+            args += ["--set", ov]
+        return main(args)
+
+    assert run_cli("controller.gains.K_e=-7") == 2  # negative gains: bad input, not an experiment
     # A -> 0 turns the filter output into v = B e: no damping left, and the loop oscillates
     # with growing amplitude (A = 40 is the paper's value)
-    code = main(
-        [
-            str(SCENARIOS / "step_x.yaml"),
-            "--out",
-            str(tmp_path),
-            "--no-progress",
-            "--set",
-            "controller.gains.A=0.001",
-            "--set",
-            "termination.check_barrier=false",
-            "--set",
-            "duration=8",
-        ]
-    )
+    code = run_cli("controller.gains.A=0.001", "duration=8")
     assert code == 1
     doc = json.loads((tmp_path / "step_x.metrics.json").read_text())
     assert doc["termination"]["reason"] in ("non_finite", "fly_away", "ground_contact")
