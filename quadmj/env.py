@@ -74,7 +74,7 @@ from dm_env import specs
 
 from quadmj.controllers import registry
 from quadmj.disturbances import build_disturbances
-from quadmj.rotations import euler_from_quat
+from quadmj.rotations import euler_from_quat, wrap_angle
 from quadmj.scenario import Scenario, load_scenario
 from quadmj.sensors import SensorLayer
 from quadmj.simulate import Setup, Termination, build
@@ -102,10 +102,6 @@ YAW_WEIGHT = 0.1
 
 _SIZES = {"t": (), "position": (3,), "specific_force": (3,), "angular_rate": (3,)}
 _SIZES["quaternion"] = (4,)
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class QuadrotorPhysics(dm_mujoco.Physics):
@@ -278,7 +274,7 @@ class QuadrotorTask(base.Task):
         p = d.qpos[qa : qa + 3]
         e2 = float(sum((float(p[k]) - ref.position[k]) ** 2 for k in range(3)))
         yaw = euler_from_quat(d.qpos[qa + 3 : qa + 7].tolist())[2]
-        return -(e2 + YAW_WEIGHT * _wrap(yaw - ref.yaw) ** 2)
+        return -(e2 + YAW_WEIGHT * wrap_angle(yaw - ref.yaw) ** 2)
 
     def get_termination(self, physics) -> float | None:
         if self.termination.early:

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from quadmj.episode import Episode
+from quadmj.rotations import wrap_angle
 
 METRIC_DOCS: dict[str, str] = {
     "position_error_rms_m": "RMS over the run of |p - p_d| [m]",
@@ -64,10 +65,6 @@ LOWER_BOUND_METRICS: frozenset[str] = frozenset({"barrier_margin_min", "realtime
 TIMING_METRICS: frozenset[str] = frozenset(
     {"controller_step_us_mean", "controller_step_us_p99", "realtime_factor"}
 )
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def _f(x: float) -> float | None:
@@ -121,9 +118,9 @@ def settling_times(
     wins = _windows(t, yaw_steps)
     for k, (ts, i0, _) in enumerate(wins):
         t_end = wins[k + 1][0] if k + 1 < len(wins) else t[-1] + 1.0
-        jump = abs(float(_wrap(np.array(yd[i0] - yd[max(i0 - 1, 0)]))))
+        jump = abs(float(wrap_angle(np.array(yd[i0] - yd[max(i0 - 1, 0)]))))
         if jump > 1e-9:
-            err = np.abs(_wrap(ep["truth/euler"][:, 2] - yd))
+            err = np.abs(wrap_angle(ep["truth/euler"][:, 2] - yd))
             yaw_out.append(_settle(t, err, ts, t_end, 0.02 * jump))
     wins = _windows(t, position_steps)
     for k, (ts, i0, i1) in enumerate(wins):
@@ -181,10 +178,10 @@ def compute_metrics(
         cmd = ep["controller/attitude_commanded"]
     else:
         cmd = np.column_stack([np.zeros(n), np.zeros(n), yd])
-    att = np.abs(_wrap(eul - cmd))
+    att = np.abs(wrap_angle(eul - cmd))
     out["attitude_error_max_rad_rpy"] = [_f(x) for x in att.max(axis=0)]
     out["yaw_error_max_rad"] = _f(att[:, 2].max())
-    out["yaw_reference_error_max_rad"] = _f(np.abs(_wrap(eul[:, 2] - yd)).max())
+    out["yaw_reference_error_max_rad"] = _f(np.abs(wrap_angle(eul[:, 2] - yd)).max())
     q = ep["truth/quaternion"]
     bz = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)  # R33: cosine of the tilt
     out["tilt_max_rad"] = _f(np.arccos(np.clip(bz, -1.0, 1.0)).max())

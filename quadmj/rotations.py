@@ -14,8 +14,8 @@ import numpy as np
 TWO_PI = 2.0 * math.pi
 
 
-def wrap_angle(a: float) -> float:
-    """Wraps an angle to [-pi, pi)."""
+def wrap_angle(a):
+    """Wraps an angle (a float, or elementwise a numpy array) to [-pi, pi)."""
     return (a + math.pi) % TWO_PI - math.pi
 
 
