@@ -56,7 +56,6 @@ Example::
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -73,13 +72,18 @@ from dm_control.suite import base
 from dm_env import specs
 
 from quadmj.controllers import registry
-from quadmj.disturbances import build_disturbances
 from quadmj.rotations import euler_from_quat, wrap_angle
 from quadmj.scenario import Scenario, load_scenario
-from quadmj.sensors import SensorLayer
-from quadmj.simulate import Setup, Termination, build
+from quadmj.simulate import Setup, Termination, build, episode_streams, state_termination
 from quadmj.trajectories import build_trajectory
 from quadmj.types import Measurement, Oracle, Reference
+
+# MuJoCo warnings raised when it finds a non-finite or huge state and resets it to qpos0.
+_DIVERGENCE_WARNINGS = (
+    _mujoco.mjtWarning.mjWARN_BADQPOS,
+    _mujoco.mjtWarning.mjWARN_BADQVEL,
+    _mujoco.mjtWarning.mjWARN_BADQACC,
+)
 
 __all__ = [
     "MEASUREMENT_KEYS",
@@ -167,16 +171,8 @@ class QuadrotorTask(base.Task):
     # -- episode -------------------------------------------------------------------------------
 
     def _fresh_streams(self) -> None:
-        """New sensor layer and disturbances from the scenario's seed, as simulate.build does."""
-        sc = self.scenario
-        sensor_seed, disturbance_seed = np.random.SeedSequence(sc.seed).spawn(2)
-        self._traj = build_trajectory(dict(sc.reference), sc.reference_origin)
-        self._dist = build_disturbances(
-            dict(sc.disturbances), sc.timestep, np.random.default_rng(disturbance_seed)
-        )
-        self._sens = SensorLayer(
-            self.plant.layout, sc.sensors, sc.timestep, np.random.default_rng(sensor_seed)
-        )
+        """New reference, disturbances and sensor layer from the scenario's seed."""
+        self._traj, self._dist, self._sens = episode_streams(self.scenario, self.plant)
 
     def initialize_episode(self, physics: QuadrotorPhysics) -> None:
         if not self._fresh:
@@ -216,20 +212,28 @@ class QuadrotorTask(base.Task):
         wrench = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) if dist.is_zero else dist.sample(t)
         plant.set_controls(self._cmd)
         plant.set_disturbance(*wrench)
+        warnings_before = self._warning_count()
         plant.step()
         self.step_index += 1
         qa = plant.qpos_adr
-        x, y, z = d.qpos[qa], d.qpos[qa + 1], d.qpos[qa + 2]
-        p = self._ref.position  # the reference of the step just taken, as in the CLI loop
-        ground = sc.termination.ground_z
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-            self.termination = Termination.NON_FINITE
-        elif (x - p[0]) ** 2 + (y - p[1]) ** 2 + (z - p[2]) ** 2 > sc.termination.fly_away_m**2:
-            self.termination = Termination.FLY_AWAY
-        elif ground is not None and (z < ground or (d.ncon and plant.floor_contact())):
-            self.termination = Termination.GROUND_CONTACT
+        term = sc.termination
+        stop = state_termination(
+            plant,
+            d.qpos[qa : qa + 3].tolist(),
+            self._ref.position,  # the reference of the step just taken, as in the CLI loop
+            term.fly_away_m**2,
+            term.ground_z,
+            self._warning_count() > warnings_before,
+        )
+        if stop is not None:
+            self.termination = stop
         self._arrive()
         return not self.termination.early and self.step_index < self.n_steps
+
+    def _warning_count(self) -> int:
+        """MuJoCo's counters of the warnings that mean a diverged (and reset) state."""
+        w = self.plant.data.warning
+        return sum(w[k].number for k in _DIVERGENCE_WARNINGS)
 
     # -- interface -----------------------------------------------------------------------------
 

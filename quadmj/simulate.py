@@ -23,6 +23,7 @@ import math
 import struct
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -172,6 +173,54 @@ class Setup:
     initial_quaternion: tuple[float, float, float, float]
 
 
+def episode_streams(scenario: Scenario, plant: Plant) -> tuple[Any, Any, SensorLayer]:
+    """Fresh (trajectory, disturbances, sensor layer) for one episode of a scenario.
+
+    One seed, independent streams: the sensors and the disturbances draw from two generators
+    spawned from ``scenario.seed``, so adding a disturbance does not change the sensor noise.
+    The trajectory is stateful (the ``heading`` yaw law), so each episode needs its own.
+    """
+    sensor_seed, disturbance_seed = np.random.SeedSequence(scenario.seed).spawn(2)
+    trajectory = build_trajectory(dict(scenario.reference), scenario.reference_origin)
+    disturbances = build_disturbances(
+        dict(scenario.disturbances), scenario.timestep, np.random.default_rng(disturbance_seed)
+    )
+    sensors = SensorLayer(
+        plant.layout, scenario.sensors, scenario.timestep, np.random.default_rng(sensor_seed)
+    )
+    return trajectory, disturbances, sensors
+
+
+def state_termination(
+    plant: Plant,
+    position: Sequence[float],
+    ref_position: Sequence[float],
+    fly_away_sq: float,
+    ground_z: float | None,
+    diverged: bool,
+) -> Termination | None:
+    """Why the run must stop at the state just reached (None: go on).
+
+    Args:
+      plant: the plant (for contacts).
+      position: the true CoM position of the new state [m].
+      ref_position: the reference of the step just taken [m].
+      fly_away_sq: the square of ``termination.fly_away_m`` [m^2].
+      ground_z: ``termination.ground_z`` [m], or None.
+      diverged: MuJoCo reported a non-finite or huge state during the step (it then resets the
+        state to qpos0, so the position alone would not show it).
+    """
+    x, y, z = position[0], position[1], position[2]
+    if diverged or not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        return Termination.NON_FINITE
+    ex, ey, ez = x - ref_position[0], y - ref_position[1], z - ref_position[2]
+    if ex * ex + ey * ey + ez * ez > fly_away_sq:
+        return Termination.FLY_AWAY
+    if ground_z is not None and (z < ground_z or (plant.data.ncon and plant.floor_contact())):
+        return Termination.GROUND_CONTACT
+    return None
+
+
 def build(scenario: Scenario) -> Setup:
     """Compiles the plant, the nominal model, the controller, reference, disturbances, sensors.
 
@@ -192,15 +241,7 @@ def build(scenario: Scenario) -> Setup:
     cls = registry.get(scenario.controller.name)
     gains = cls.validate_gains(dict(scenario.controller.gains))
     controller = cls(told, gains, scenario.control_period)
-    # One seed, independent streams: adding a disturbance does not change the sensor noise.
-    sensor_seed, disturbance_seed = np.random.SeedSequence(scenario.seed).spawn(2)
-    trajectory = build_trajectory(dict(scenario.reference), scenario.reference_origin)
-    disturbances = build_disturbances(
-        dict(scenario.disturbances), scenario.timestep, np.random.default_rng(disturbance_seed)
-    )
-    sensors = SensorLayer(
-        plant.layout, scenario.sensors, scenario.timestep, np.random.default_rng(sensor_seed)
-    )
+    trajectory, disturbances, sensors = episode_streams(scenario, plant)
     quat = quat_from_euler(*scenario.initial.attitude)
     return Setup(scenario, plant, nominal, controller, trajectory, disturbances, sensors, quat)
 
@@ -343,21 +384,10 @@ def run(scenario: Scenario, progress: bool | None = None) -> Result:
                     reason = Termination.BARRIER_CROSSED
                     break
                 step()
-                if warned:  # MuJoCo found a non-finite or huge state (and reset it): diverged
-                    reason = Termination.NON_FINITE
-                    break
                 pos = qpos.tolist()
-                x, y, z = pos[0], pos[1], pos[2]
-                if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-                    reason = Termination.NON_FINITE
-                    break
-                p = ref.position
-                ex, ey, ez = x - p[0], y - p[1], z - p[2]
-                if ex * ex + ey * ey + ez * ez > fly2:
-                    reason = Termination.FLY_AWAY
-                    break
-                if ground is not None and (z < ground or (d.ncon and plant.floor_contact())):
-                    reason = Termination.GROUND_CONTACT
+                stop = state_termination(plant, pos, ref.position, fly2, ground, bool(warned))
+                if stop is not None:
+                    reason = stop
                     break
                 if bar is not None and i % 2000 == 0:
                     bar.update(t)

@@ -138,3 +138,13 @@ def test_the_example_in_docs_benchmark_runs(capsys):
     exec(compile(code, "docs/benchmark.md", "exec"), namespace)
     assert namespace["env"].task.termination is Termination.COMPLETED
     assert namespace["total"] <= 0.0
+
+
+def test_a_diverging_state_ends_the_episode_as_non_finite(tmp_path, monkeypatch):
+    """MuJoCo resets a diverged state to qpos0; the environment must stop, not teleport."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo's own warning log lands here, not in the repository
+    env = make_env(SCENARIOS / "step_x.yaml", ["initial.angular_velocity=[1.0e+12, 0, 0]"])
+    env.reset()
+    ts = env.step(np.full(4, 2.8669725))
+    assert ts.last() and ts.discount == 0.0
+    assert env.task.termination is Termination.NON_FINITE
