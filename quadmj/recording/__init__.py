@@ -1,0 +1,49 @@
+"""Episode <-> Rerun ``.rrd`` recording.
+
+:func:`write_recording` turns an :class:`~quadmj.episode.Episode` into a file that opens with
+``rerun runs/<name>.rrd`` into a ready-made layout (3D view beside the paper's figures);
+:func:`read_recording` loads it back into float64 arrays. See ``docs/recording.md`` for the full
+list of entities, the blueprint and the recording properties.
+
+What is stored, and how exactly:
+
+* Every ``episode.series[key]`` becomes the entity ``key`` holding ``rr.Scalars`` (float64, one
+  row per physics step, one instance per column), written in one columnar ``send_columns`` call.
+  The values round-trip bit-exactly.
+* Time is the duration timeline ``sim_time``. Rerun stores durations as int64 **nanoseconds**;
+  ``t`` is rounded to the nearest nanosecond on write and divided by 1e9 on read, so the
+  round-trip error is at most 0.5 ns plus one float64 rounding (< 1e-9 s for any run shorter
+  than ~3 months). The float64 seconds themselves are not stored.
+* ``episode.meta`` is stored as recording properties (``/__properties/<key>``): plain scalars as
+  a ``value`` field, flat dicts of scalars as one field per item, everything else as a JSON string
+  in a ``json`` field. A ``layout`` property (JSON) records how each was encoded and the trailing
+  shape of every series, so :func:`read_recording` restores ``meta`` and shapes exactly.
+* The 3D scene (``world/...``) and the helper plots (``derived/...``) are for viewing only and
+  are decimated or reconstructed; :func:`read_recording` skips them. ``world/`` and ``derived/``
+  are therefore reserved and may not be used as series keys.
+
+Quaternions: MuJoCo and :mod:`quadmj` use **w, x, y, z**; Rerun wants **x, y, z, w**. The only
+conversions happen in :mod:`quadmj.recording.vehicle` (``_wxyz_to_xyzw``).
+
+Layout of the package: :mod:`~quadmj.recording.writer` (:func:`write_recording`),
+:mod:`~quadmj.recording.reader` (:func:`read_recording`, :func:`read_recording_meta`),
+:mod:`~quadmj.recording.blueprint` (the default layout, legend names and colours),
+:mod:`~quadmj.recording.vehicle` (the 3D scene drawn from the MJCF), and ``_format`` (names and
+encodings they share).
+"""
+
+from __future__ import annotations
+
+from quadmj.recording._format import APPLICATION_ID, POSE_RATE_HZ, TIMELINE
+from quadmj.recording.reader import read_recording, read_recording_meta
+from quadmj.recording.writer import recording_id_for, write_recording
+
+__all__ = [
+    "APPLICATION_ID",
+    "POSE_RATE_HZ",
+    "TIMELINE",
+    "read_recording",
+    "read_recording_meta",
+    "recording_id_for",
+    "write_recording",
+]

@@ -1,0 +1,92 @@
+"""Facts of the quadmj ``.rrd`` format shared by the writer, the reader, the blueprint and the
+vehicle drawing: entity and property names, the timeline, and small encoding helpers."""
+
+from __future__ import annotations
+
+import math
+import re
+import uuid
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+APPLICATION_ID = "quadmj"
+"""Rerun application id of every quadmj recording (the viewer groups recordings by it)."""
+
+TIMELINE = "sim_time"
+"""Name of the duration timeline that carries ``Episode.t`` (int64 nanoseconds in the file)."""
+
+POSE_RATE_HZ = 100.0
+"""Rate of the 3D pose, thrust arrows and path polylines. Scalar series stay at full rate."""
+
+_LAYOUT_PROPERTY = "layout"
+_THRUST_PROPERTY = "thrust_arrows"
+_LAYOUT_FORMAT = "quadmj.recording/1"
+_RESERVED_PREFIXES = ("world/", "derived/", "__")
+_SCALARS_COLUMN = "Scalars:scalars"
+_NAMESPACE = uuid.UUID("6c1f3b0e-2a51-4c5e-9d43-7b0d6f1a9e21")
+
+
+def _nanoseconds(t: np.ndarray) -> np.ndarray:
+    # rr.TimeColumn truncates float seconds (t * 1e9 -> int); round to the nearest ns instead.
+    return np.rint(t * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
+def _barrier_bounds(meta: Mapping[str, Any]) -> dict[str, float]:
+    widths = meta.get("barrier_widths")
+    if not isinstance(widths, Mapping):
+        return {}
+    out: dict[str, float] = {}
+    for axis in ("roll", "pitch", "yaw"):
+        kb = widths.get(axis)
+        if _is_number(kb) and math.isfinite(float(kb)):
+            out[f"+kb {axis}"] = float(kb)
+            out[f"-kb {axis}"] = -float(kb)
+    return out
+
+
+def _rotor_speed_limits(meta: Mapping[str, Any]) -> tuple[float, float] | None:
+    limits = meta.get("rotor_speed_limits")
+    if (
+        isinstance(limits, list | tuple)
+        and len(limits) == 2
+        and all(_is_number(v) and math.isfinite(float(v)) for v in limits)
+    ):
+        return float(limits[0]), float(limits[1])
+    return None
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+
+
+def _arrow_scalar(value: bool | int | float | str) -> pa.Array:
+    """A one-element Arrow array of the value's own type.
+
+    Passing Arrow arrays to ``rr.AnyValues`` bypasses its process-wide type registry, which
+    otherwise fixes the type of a field name at its first use and silently drops later values of
+    another type (e.g. ``value=0.001`` after ``value=7``).
+    """
+    if isinstance(value, bool):
+        return pa.array([value], type=pa.bool_())
+    if isinstance(value, int):
+        return pa.array([value], type=pa.int64())
+    if isinstance(value, float):
+        return pa.array([value], type=pa.float64())
+    return pa.array([value], type=pa.string())
+
+
+def _safe_name(name: str) -> str:
+    cleaned = re.sub(r"[^A-Za-z0-9_.\-]", "_", name)
+    return cleaned or "_"
+
+
+def _unique(name: str, used: set[str]) -> str:
+    candidate, i = name, 1
+    while candidate in used:
+        i += 1
+        candidate = f"{name}_{i}"
+    used.add(candidate)
+    return candidate
