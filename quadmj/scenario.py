@@ -22,7 +22,6 @@ from __future__ import annotations
 import importlib
 import math
 import numbers
-import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
@@ -33,6 +32,7 @@ import numpy as np
 import yaml
 
 import quadmj
+from quadmj._yaml import FileProblem, parse_yaml, read_regular_file
 from quadmj.errors import ConfigError
 from quadmj.types import Vec3
 
@@ -294,19 +294,17 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
       The validated scenario.
 
     Raises:
-      ConfigError: the file is missing or unreadable, is not YAML, or any value is wrong. The
-        error's ``str()`` is one line naming the file (or ``--set``), the key and the problem.
+      ConfigError: the file is missing, unreadable, not a regular file, larger than 1 MiB, not
+        YAML (or YAML with anchors, aliases, tags or more than 32 levels of nesting, see
+        :mod:`quadmj._yaml`), or any value is wrong. The error's ``str()`` is one line naming
+        the file (or ``--set``), the key and the problem.
     """
     path = Path(path)
     source = path.name or str(path)
-    if not path.exists():
-        raise ConfigError("", "file not found", source)
     try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise ConfigError("", "could not read file: not UTF-8 text", source) from None
-    except OSError as err:
-        raise ConfigError("", f"could not read file: {err.strerror or err}", source) from None
+        text = read_regular_file(path)
+    except FileProblem as problem:
+        raise ConfigError("", str(problem), source) from None
     try:
         doc = parse_yaml(text)
     except yaml.YAMLError as err:
@@ -340,52 +338,6 @@ def load_scenario_dict(
     return _load(doc, source, Path(base_dir), overrides)
 
 
-class _SafeLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that reads ``1e-5`` as a float and rejects duplicate keys."""
-
-    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
-        seen: set[Any] = set()
-        for key_node, _ in node.value:
-            if (
-                not isinstance(key_node, yaml.ScalarNode)
-                or key_node.tag == "tag:yaml.org,2002:merge"
-            ):
-                continue
-            key = self.construct_object(key_node, deep=True)
-            if key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"duplicate key {key!r}", key_node.start_mark
-                )
-            seen.add(key)
-        return super().construct_mapping(node, deep=deep)
-
-
-# PyYAML follows YAML 1.1, where a float needs a dot: "1e-5" would be the *string* '1e-5'.
-_SafeLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
-
-
-def parse_yaml(text: str) -> Any:
-    """Parse YAML the way scenario files and ``--set`` values are parsed.
-
-    This is ``yaml.safe_load`` (no arbitrary objects) with two fixes: exponent floats without a
-    dot (``1e-5``) are floats, not strings, and a mapping with a repeated key is an error.
-
-    Args:
-      text: YAML text.
-
-    Returns:
-      The parsed document.
-
-    Raises:
-      yaml.YAMLError: the text is not valid YAML.
-    """
-    return yaml.load(text, Loader=_SafeLoader)  # a SafeLoader subclass: safe
-
-
 # --------------------------------------------------------------------------------------------
 # Error plumbing
 # --------------------------------------------------------------------------------------------
@@ -404,6 +356,11 @@ def _one_line(text: str) -> str:
 
 
 def _yaml_error(err: yaml.YAMLError, source: str) -> ConfigError:
+    if isinstance(err, yaml.reader.ReaderError):  # a character YAML does not allow
+        char = err.character
+        code = char if isinstance(char, int) else ord(char)
+        detail = f"character #x{code:04x} at position {err.position}: {err.reason}"
+        return ConfigError("", f"could not parse YAML: {detail}", source)
     mark = getattr(err, "problem_mark", None)
     problem = getattr(err, "problem", None)
     context = getattr(err, "context", None)
