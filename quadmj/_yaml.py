@@ -60,7 +60,7 @@ MAX_DEPTH = 32
 """Deepest nesting of mappings and sequences (the scenario schema needs at most 5)."""
 
 try:
-    from yaml.cyaml import CParser as _CParser
+    from yaml.cyaml import CParser as _CParser  # type: ignore[attr-defined]  # stubs: no re-export
 
     HAVE_LIBYAML = True
 except ImportError:  # PyYAML built without libyaml
@@ -92,13 +92,13 @@ class _GuardedComposer(Composer):
         self._depth = 0
 
     def compose_node(self, parent: Node | None, index: Any) -> Node | None:
-        event = self.peek_event()
+        event = self.peek_event()  # type: ignore[attr-defined]  # a mixin: the parser has it
         if isinstance(event, AliasEvent):
             raise yaml.composer.ComposerError(
                 None,
                 None,
                 f"aliases (*{event.anchor}) are not allowed in scenario files; write the value out",
-                event.start_mark,
+                event.start_mark,  # type: ignore[arg-type]  # libyaml's Mark has the same fields
             )
         if getattr(event, "anchor", None) is not None:
             raise yaml.composer.ComposerError(
@@ -123,7 +123,7 @@ class _GuardedComposer(Composer):
                         None,
                         None,
                         f"nested more than {MAX_DEPTH} levels deep",
-                        event.start_mark,
+                        event.start_mark,  # type: ignore[arg-type]  # libyaml Mark
                     )
                 return super().compose_node(parent, index)
             finally:

@@ -451,9 +451,9 @@ def markdown(cells: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> str
     if meta.get("quick") is not None:
         out.append(f"- **quick mode**: durations capped at {meta['quick']:g} s (smoke test only)")
     out += ["", "Columns (each a set of `--set` overrides on top of the scenario):", ""]
-    for c in cols:
-        ov = " ".join(f"`{o}`" for o in meta["controllers"].get(c, ())) or "(none)"
-        out.append(f"- **{headers[c]}**: {DESCRIPTIONS.get(c, 'custom column')}; {ov}")
+    for col in cols:
+        ov = " ".join(f"`{o}`" for o in meta["controllers"].get(col, ())) or "(none)"
+        out.append(f"- **{headers[col]}**: {DESCRIPTIONS.get(col, 'custom column')}; {ov}")
     out += [
         "",
         f"{ORACLE_MARK} reads the true velocity through the oracle channel (`uses_velocity: "
@@ -557,11 +557,11 @@ def plots(cells: Sequence[Mapping[str, Any]], out: Path) -> list[Path]:
 
     rows: list[str] = []
     cols: list[str] = []
-    for c in cells:
-        if c["scenario"] not in rows:
-            rows.append(c["scenario"])
-        if c["controller"] not in cols:
-            cols.append(c["controller"])
+    for cell in cells:
+        if cell["scenario"] not in rows:
+            rows.append(cell["scenario"])
+        if cell["controller"] not in cols:
+            cols.append(cell["controller"])
     by = {(c["scenario"], c["controller"]): c for c in cells}
     written: list[Path] = []
 

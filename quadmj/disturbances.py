@@ -415,7 +415,7 @@ class Turbulence:
         return f"Dryden turbulence sigma={self._sigma} on [{self._start:g}, {self._end:g})"
 
 
-DISTURBANCE_TYPES: dict[str, type] = {
+DISTURBANCE_TYPES: dict[str, Any] = {  # classes with a from_params constructor
     "constant": Constant,
     "step": Step,
     "gust": Gust,

@@ -220,7 +220,7 @@ class QuadrotorTask(base.Task):
         stop = state_termination(
             plant,
             d.qpos[qa : qa + 3].tolist(),
-            self._ref.position,  # the reference of the step just taken, as in the CLI loop
+            self._current()[1].position,  # the reference of the step just taken, as in the CLI loop
             term.fly_away_m**2,
             term.ground_z,
             self._warning_count() > warnings_before,
@@ -229,6 +229,12 @@ class QuadrotorTask(base.Task):
             self.termination = stop
         self._arrive()
         return not self.termination.early and self.step_index < self.n_steps
+
+    def _current(self) -> tuple[Measurement, Reference]:
+        """The measurement and reference of the current step (set by ``reset``)."""
+        if self._meas is None or self._ref is None:
+            raise RuntimeError("the environment has not been reset yet")
+        return self._meas, self._ref
 
     def _warning_count(self) -> int:
         """MuJoCo's counters of the warnings that mean a diverged (and reset) state."""
@@ -244,13 +250,13 @@ class QuadrotorTask(base.Task):
         changes the episode (the ``heading`` yaw law keeps state).
         """
         if t is None:
-            return self._ref  # type: ignore[return-value]
+            return self._current()[1]
         return self._lookahead.sample(float(t))
 
     @property
     def measurement(self) -> Measurement:
         """The measurement of the current step (what the observation holds)."""
-        return self._meas  # type: ignore[return-value]
+        return self._current()[0]
 
     def action_spec(self, physics) -> specs.BoundedArray:
         return self._action_spec
@@ -264,19 +270,19 @@ class QuadrotorTask(base.Task):
         return out
 
     def get_observation(self, physics) -> dict[str, np.ndarray]:
-        m = self._meas
+        m, ref = self._current()
         obs = {k: np.asarray(v, dtype=np.float64) for k, v in zip(MEASUREMENT_KEYS, m, strict=True)}
         if self.reference_observation:
-            for k, v in zip(REFERENCE_KEYS, self._ref, strict=True):
+            for k, v in zip(REFERENCE_KEYS, ref, strict=True):
                 obs[k] = np.asarray(v, dtype=np.float64)
         return obs
 
     def get_reward(self, physics) -> float:
         d = self.plant.data
         qa = self.plant.qpos_adr
-        ref = self._ref
+        ref = self._current()[1]
         p = d.qpos[qa : qa + 3]
-        e2 = float(sum((float(p[k]) - ref.position[k]) ** 2 for k in range(3)))
+        e2 = sum((float(p[k]) - ref.position[k]) ** 2 for k in range(3))
         yaw = euler_from_quat(d.qpos[qa + 3 : qa + 7].tolist())[2]
         return -(e2 + YAW_WEIGHT * wrap_angle(yaw - ref.yaw) ** 2)
 

@@ -76,14 +76,23 @@ def mujoco_warnings() -> Iterator[list[str]]:
 class PlantOverrides(Protocol):
     """The scenario's ``plant:`` section, as far as the plant reads it (see quadmj.scenario)."""
 
-    integrator: str
-    mass_scale: float
-    inertia_scale: tuple[float, float, float]
-    thrust_factor_scale: float
-    drag_factor_scale: float
-    rotor_speed_min: float | None
-    rotor_speed_max: float | None
-    motor_time_constant: float
+    # Read-only members (properties), so that the frozen PlantConfig satisfies the protocol.
+    @property
+    def integrator(self) -> str: ...
+    @property
+    def mass_scale(self) -> float: ...
+    @property
+    def inertia_scale(self) -> tuple[float, float, float]: ...
+    @property
+    def thrust_factor_scale(self) -> float: ...
+    @property
+    def drag_factor_scale(self) -> float: ...
+    @property
+    def rotor_speed_min(self) -> float | None: ...
+    @property
+    def rotor_speed_max(self) -> float | None: ...
+    @property
+    def motor_time_constant(self) -> float: ...
 
 
 def _numeric(spec: mujoco.MjSpec, name: str) -> mujoco.MjsNumeric:
@@ -220,7 +229,11 @@ def vehicle_params(model: mujoco.MjModel, check: bool = True) -> VehicleParams:
                 )
     return VehicleParams(
         mass=float(model.body_mass[bid]),
-        inertia=tuple(float(x) for x in model.body_inertia[bid]),
+        inertia=(
+            float(model.body_inertia[bid, 0]),
+            float(model.body_inertia[bid, 1]),
+            float(model.body_inertia[bid, 2]),
+        ),
         arm=arm,
         thrust_factor=k,
         drag_factor=c,

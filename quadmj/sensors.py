@@ -38,11 +38,17 @@ from quadmj.types import Measurement
 class SensorSettings(Protocol):
     """One sensor's settings (the scenario's ``sensors.<name>`` section, see quadmj.scenario)."""
 
-    noise_std: float
-    bias_walk_std: float
-    bias_initial_std: float
-    rate: float | None
-    latency: float
+    # Read-only members (properties), so that the frozen SensorConfig satisfies the protocol.
+    @property
+    def noise_std(self) -> float: ...
+    @property
+    def bias_walk_std(self) -> float: ...
+    @property
+    def bias_initial_std(self) -> float: ...
+    @property
+    def rate(self) -> float | None: ...
+    @property
+    def latency(self) -> float: ...
 
 
 IDEAL = SensorConfig()  # a perfect sensor: the scenario's defaults
@@ -118,7 +124,7 @@ class _Channel:
         d = self.delay
         if d is not None:
             if not d:
-                d.extend([out] * (d.maxlen - 1))
+                d.extend([out] * ((d.maxlen or 1) - 1))
             d.append(out)
             out = d[0]
         return out

@@ -361,7 +361,7 @@ def run(scenario: Scenario, progress: bool | None = None) -> Result:
                     plant.set_disturbance(force, torque)
                 set_controls(cmd)
                 pack_row(
-                    rows,
+                    rows,  # type: ignore[arg-type]  # an ndarray is a writable buffer
                     i * row_bytes,
                     *pos,
                     *vel,

@@ -307,7 +307,7 @@ class Circle:
       ramp: spin-up time [s], >= 0, default 0 (full speed at t = 0).
     """
 
-    KEYS = ("radius", "period", "center", "ramp")
+    KEYS: tuple[str, ...] = ("radius", "period", "center", "ramp")
 
     def __init__(
         self, center: Vec3, radius: float, period: float, ramp: float = 0.0, climb: float = 0.0
@@ -633,7 +633,7 @@ class Waypoints:
         return (float(total[0]), float(total[1]), float(total[2]))
 
 
-TRAJECTORY_TYPES: dict[str, type] = {
+TRAJECTORY_TYPES: dict[str, Any] = {  # classes with a from_params constructor
     "paper": Paper,
     "hover": Hover,
     "min_jerk_step": MinJerkStep,
@@ -739,7 +739,7 @@ class HeadingYaw:
         return (yaw, (vx * a[1] - vy * a[0]) / sq)
 
 
-YAW_MODES: dict[str, type] = {"constant": ConstantYaw, "steps": StepYaw, "heading": HeadingYaw}
+YAW_MODES: dict[str, Any] = {"constant": ConstantYaw, "steps": StepYaw, "heading": HeadingYaw}
 """Yaw mode name -> class; each class's docstring documents its params."""
 
 

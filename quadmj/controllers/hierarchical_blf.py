@@ -226,8 +226,8 @@ class HierarchicalBLF(Controller):
     def reset(self, meas: Measurement, ref: Reference) -> None:
         """Initial conditions of CONTROL_SPEC 7 and the barrier precondition of 5.4 (Lemma 1)."""
         g = self.gains
-        p = meas.position
-        e = tuple(p[i] - ref.position[i] for i in range(3))
+        p, pd = meas.position, ref.position
+        e = (p[0] - pd[0], p[1] - pd[1], p[2] - pd[2])
         self._qf = [-g["B"][i] * e[i] for i in range(3)]
         phi, theta, psi = euler_from_quat(meas.quaternion)
         self._psi_c = [psi, 0.0]

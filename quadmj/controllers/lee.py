@@ -109,7 +109,10 @@ class _Lee(Controller):
         hv = (hj * (jd[0] - jb * b3d[0]), hj * (jd[1] - jb * b3d[1]), hj * (jd[2] - jb * b3d[2]))
         wd_d = (-_dot(hv, b2d), _dot(hv, b1d), ref.yaw_rate * b3d[2])
         # R^T Rd Omega_d = E^T Omega_d
-        wd = tuple(E[0][i] * wd_d[0] + E[1][i] * wd_d[1] + E[2][i] * wd_d[2] for i in range(3))
+        wd0, wd1, wd2 = (
+            E[0][i] * wd_d[0] + E[1][i] * wd_d[1] + E[2][i] * wd_d[2] for i in range(3)
+        )
+        wd = (wd0, wd1, wd2)
         om = meas.angular_rate
         eW = (om[0] - wd[0], om[1] - wd[1], om[2] - wd[2])
         J = vh.inertia

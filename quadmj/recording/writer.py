@@ -82,7 +82,7 @@ def write_recording(
         recording_id = recording_id_for(episode.name, seed)
 
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-    if not rec.is_enabled():
+    if not rr.is_enabled(rec):
         raise RuntimeError(
             f"cannot write {path}: Rerun logging is disabled (RERUN={os.environ.get('RERUN')!r})"
         )
