@@ -75,6 +75,11 @@ def _component_colors(key: str, k: int) -> list[tuple[int, int, int]]:
     return [tuple(round(c) for c in row) for row in base]
 
 
+def blueprint_for_episode(episode: Any) -> rrb.Blueprint:
+    """The default blueprint of a recording of ``episode`` (what :func:`write_recording` stores)."""
+    return _blueprint(episode.name, episode.series, episode.meta, len(episode.t))
+
+
 def _blueprint(
     name: str, series: Mapping[str, np.ndarray], meta: Mapping[str, Any], n: int
 ) -> rrb.Blueprint:
