@@ -34,6 +34,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from quadmj import __version__
 from quadmj.errors import ConfigError, InitialStateError
 
 CONTROLLERS: dict[str, tuple[str, ...]] = {
@@ -112,12 +113,17 @@ _SHORT = {
 def scenario_files(targets: Sequence[str | Path]) -> list[Path]:
     """Scenario files from directories (their ``*.yaml``, sorted) and files, in order.
 
+    A target that does not exist as a path may name a bundled scenario, or be ``scenarios`` for all
+    of them (:func:`quadmj.resources.resolve_scenario_target`).
+
     Raises:
       ConfigError: a target does not exist, or a directory holds no scenario.
     """
+    from quadmj.resources import resolve_scenario_target
+
     out: list[Path] = []
     for target in targets:
-        p = Path(target)
+        p = resolve_scenario_target(target)
         if p.is_dir():
             files = sorted(f for f in p.iterdir() if f.suffix in (".yaml", ".yml"))
             if not files:
@@ -706,7 +712,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=["scenarios"],
         metavar="DIR_OR_FILE",
-        help="scenario directories and/or files (default: scenarios/)",
+        help="scenario directories, files and/or bundled scenario names (default: scenarios/, or"
+        " the bundled scenarios when there is no such directory)",
     )
     p.add_argument(
         "--controllers",
@@ -720,6 +727,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="write no PNG plots")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--version", action="version", version=f"quadmj {__version__}")
     return p
 
 

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from quadmj import __version__
+
 __all__ = ["CompareError", "RunMetrics", "compare_runs", "is_informational", "load", "main"]
 
 METRICS_SUFFIX = ".metrics.json"
@@ -362,8 +364,9 @@ def _parser() -> argparse.ArgumentParser:
         nargs="+",
         action="extend",
         metavar="NAME",
-        help="compare only these metrics (fnmatch patterns allowed, e.g. 'rmse_*')",
+        help="compare only these metrics (fnmatch patterns allowed, e.g. 'position_error_*')",
     )
+    p.add_argument("--version", action="version", version=f"quadmj {__version__}")
     return p
 
 

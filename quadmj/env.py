@@ -72,6 +72,7 @@ from dm_control.suite import base
 from dm_env import specs
 
 from quadmj.controllers import registry
+from quadmj.resources import resolve_scenario_target
 from quadmj.rotations import euler_from_quat, wrap_angle
 from quadmj.scenario import Scenario, load_scenario
 from quadmj.simulate import Setup, Termination, build, episode_streams, state_termination
@@ -299,7 +300,8 @@ def _resolve(scenario_or_path: Scenario | str | Path, overrides: Sequence[str]) 
         if overrides:
             raise ValueError("overrides apply to a scenario file; pass a path, or none")
         return scenario_or_path
-    return load_scenario(scenario_or_path, overrides)
+    # a path, else the name of a bundled scenario (quadmj.resources.resolve_scenario_target)
+    return load_scenario(resolve_scenario_target(scenario_or_path), overrides)
 
 
 def make_env(
@@ -312,7 +314,8 @@ def make_env(
     """The scenario as a ``dm_env`` environment (see the module docstring).
 
     Args:
-      scenario_or_path: a validated :class:`~quadmj.scenario.Scenario`, or a scenario file.
+      scenario_or_path: a validated :class:`~quadmj.scenario.Scenario`, a scenario file, or the
+        name of a bundled scenario (``"hover_yaw"``; used when no such file exists).
       overrides: ``key.path=value`` strings, as ``--set`` (only with a file).
       reference_observation: add the ``reference_*`` keys to the observation.
       flat_observation: passed to ``control.Environment`` (one flat array).

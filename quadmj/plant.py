@@ -26,9 +26,10 @@ import mujoco
 import numpy as np
 
 from quadmj.controllers.base import VehicleParams
+from quadmj.resources import default_scene
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_SCENE = REPO_ROOT / "assets" / "scene.xml"
+DEFAULT_SCENE: Path = default_scene()
+"""The shipped MJCF scene (``quadmj/assets/scene.xml``, found through importlib.resources)."""
 
 # Names of the MJCF elements the code touches (resolved to ids once, in Plant.__init__).
 BODY = "quadrotor"

@@ -19,6 +19,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from quadmj import __version__
 from quadmj.errors import ConfigError, InitialStateError
 
 
@@ -58,6 +59,9 @@ def summary_table(results: Sequence) -> str:
 
 
 def _scenario_files(target: Path) -> list[Path]:
+    from quadmj.resources import resolve_scenario_target
+
+    target = resolve_scenario_target(target)  # a path, else a bundled scenario by name
     if target.is_dir():
         files = sorted(p for p in target.iterdir() if p.suffix in (".yaml", ".yml"))
         if not files:
@@ -101,7 +105,12 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m quadmj.run",
         description="Run quadmj scenarios: simulate, record (.rrd), score against thresholds.",
     )
-    p.add_argument("target", type=Path, help="a scenario YAML file, or a directory of them")
+    p.add_argument(
+        "target",
+        type=Path,
+        help="a scenario YAML file, a directory of them, or the name of a bundled scenario"
+        " (e.g. hover_yaw; used when no such file exists)",
+    )
     p.add_argument(
         "--set",
         dest="overrides",
@@ -114,8 +123,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-record", action="store_true", help="write no .rrd or metrics files")
     p.add_argument("--json", action="store_true", help="print the metrics JSON, not the table")
     prog = p.add_mutually_exclusive_group()
-    prog.add_argument("--progress", dest="progress", action="store_true", default=None)
-    prog.add_argument("--no-progress", dest="progress", action="store_false")
+    prog.add_argument(
+        "--progress",
+        dest="progress",
+        action="store_true",
+        default=None,
+        help="always show the progress bar (default: only on a terminal, for runs over ~2 s)",
+    )
+    prog.add_argument(
+        "--no-progress", dest="progress", action="store_false", help="never show the progress bar"
+    )
+    p.add_argument("--version", action="version", version=f"quadmj {__version__}")
     return p
 
 

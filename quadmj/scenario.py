@@ -31,9 +31,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-import quadmj
 from quadmj._yaml import FileProblem, parse_yaml, read_regular_file
 from quadmj.errors import ConfigError
+from quadmj.resources import default_scene
 from quadmj.types import Vec3
 
 __all__ = [
@@ -55,8 +55,8 @@ __all__ = [
     "parse_yaml",
 ]
 
-DEFAULT_MODEL: Path = Path(quadmj.__file__).resolve().parent.parent / "assets" / "scene.xml"
-"""The MJCF scene used when ``plant.model`` is not given."""
+DEFAULT_MODEL: Path = default_scene()
+"""The MJCF scene used when ``plant.model`` is not given (shipped: quadmj.resources)."""
 
 INTEGRATORS: tuple[str, ...] = ("RK4", "Euler", "implicitfast", "implicit")
 """Accepted values of ``plant.integrator`` (MuJoCo's names, case-sensitive)."""

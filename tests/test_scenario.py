@@ -16,6 +16,7 @@ import pytest
 
 from quadmj import scenario as sc
 from quadmj.errors import ConfigError
+from quadmj.resources import default_scene
 from quadmj.scenario import Scenario, load_scenario, load_scenario_dict
 
 DOCS = Path(__file__).resolve().parent.parent / "docs" / "scenarios.md"
@@ -241,9 +242,10 @@ def test_default_model_is_the_repo_asset(
     monkeypatch.setattr(sc, "DEFAULT_MODEL", scene)
     s = load(tmp_path, "duration: 1\nreference: {type: paper}\n")
     assert s.plant.model == scene
-    expected = Path(sc.quadmj.__file__).resolve().parent.parent / "assets" / "scene.xml"
     monkeypatch.undo()
-    assert expected == sc.DEFAULT_MODEL
+    # the shipped scene, found through importlib.resources (quadmj.assets), an absolute path
+    assert default_scene() == sc.DEFAULT_MODEL and sc.DEFAULT_MODEL.is_absolute()
+    assert sc.DEFAULT_MODEL.name == "scene.xml" and sc.DEFAULT_MODEL.is_file()
 
 
 def test_exponent_floats_without_a_dot_are_numbers(tmp_path: Path, scene: Path) -> None:

@@ -1,0 +1,97 @@
+"""Files that ship inside the quadmj package: the MJCF model and the bundled scenarios.
+
+Both live once, at the repository's top level (``assets/``, ``scenarios/``); the build installs them
+as the data packages ``quadmj.assets`` and ``quadmj.scenarios``, and this module finds them through
+:mod:`importlib.resources`, never through the repository layout, so a wheel installed anywhere and
+an editable install behave the same.
+
+How a scenario argument (``quadmj TARGET``, ``quadmj-bench --scenarios TARGET``) is resolved,
+by :func:`resolve_scenario_target`:
+
+1. ``TARGET`` as a path (file or directory), relative to the working directory, if it exists;
+2. otherwise, if ``TARGET`` is a bare name (no directory part): the bundled scenario of that name,
+   with or without the ``.yaml`` suffix (``quadmj hover_yaw``), or, for the name ``scenarios``,
+   the folder of all bundled scenarios;
+3. otherwise a one-line :class:`~quadmj.errors.ConfigError` that lists the bundled names.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from quadmj.errors import ConfigError
+
+__all__ = [
+    "ASSETS_PACKAGE",
+    "SCENARIOS_PACKAGE",
+    "asset_path",
+    "bundled_scenarios",
+    "default_scene",
+    "resolve_scenario_target",
+    "scenario_dir",
+]
+
+ASSETS_PACKAGE = "quadmj.assets"
+SCENARIOS_PACKAGE = "quadmj.scenarios"
+BUNDLED_DIR_NAME = "scenarios"
+"""The bare name that means "every bundled scenario" when no such directory exists."""
+
+_SUFFIXES = (".yaml", ".yml")
+
+
+def _package_dir(package: str) -> Path:
+    """The directory of a data package on the file system (MuJoCo needs real paths)."""
+    try:
+        root = resources.files(package)
+    except ModuleNotFoundError as exc:  # a broken install: the build did not map the folder
+        raise FileNotFoundError(f"quadmj is installed without its data package {package}") from exc
+    path = Path(str(root))
+    if not path.is_dir():  # e.g. a zip import: not supported, quadmj installs unzipped
+        raise FileNotFoundError(f"the data package {package} is not a directory: {root}")
+    return path
+
+
+def asset_path(name: str) -> Path:
+    """The absolute path of a shipped model file, e.g. ``asset_path("scene.xml")``."""
+    return _package_dir(ASSETS_PACKAGE) / name
+
+
+def default_scene() -> Path:
+    """The MJCF scene used when a scenario gives no ``plant.model``."""
+    return asset_path("scene.xml")
+
+
+def scenario_dir() -> Path:
+    """The directory that holds the bundled scenario files."""
+    return _package_dir(SCENARIOS_PACKAGE)
+
+
+def bundled_scenarios() -> dict[str, Path]:
+    """Bundled scenario name (file stem) -> path, sorted by name."""
+    files = (p for p in scenario_dir().iterdir() if p.suffix in _SUFFIXES and p.is_file())
+    return dict(sorted((p.stem, p) for p in files))
+
+
+def resolve_scenario_target(target: str | Path) -> Path:
+    """A scenario file or directory from a command-line argument (see the module docstring).
+
+    Raises:
+      ConfigError: the path does not exist and names no bundled scenario (one line, listing them).
+    """
+    path = Path(target)
+    if path.exists():
+        return path
+    text = str(target)
+    if path.name == text and text not in ("", ".", ".."):  # a bare name, no directory part
+        stem = path.stem if path.suffix in _SUFFIXES else text
+        bundled = bundled_scenarios()
+        if stem in bundled:
+            return bundled[stem]
+        if text == BUNDLED_DIR_NAME:
+            return scenario_dir()
+        names = ", ".join(bundled)
+        raise ConfigError(
+            "", f"file not found, and no bundled scenario of that name (bundled: {names})", text
+        )
+    raise ConfigError("", "file not found", text)
