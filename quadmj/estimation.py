@@ -1,0 +1,287 @@
+"""Onboard attitude estimation from position, accelerometer and gyro (docs/estimation.md).
+
+A pure component: no MuJoCo, no numpy in the per-tick path (scalar :mod:`math` on Python floats),
+fed by the same :class:`~quadmj.types.Measurement` a controller gets, once per controller tick.
+
+Design: a fixed-gain, position-aided nonlinear observer in the style of Grip, Fossen, Johansen and
+Saberi (2015, "Globally exponentially stable attitude and gyro bias estimation with application
+to GNSS/INS integration", Automatica 51), with one reference-vector pair (the specific force) and
+no heading reference:
+
+* a **translational motion observer** (TMO), per world axis a third-order linear observer driven
+  by the position innovation ``p - p_hat``, whose third state ``xi`` turns the accelerometer
+  rotated by the current estimate into an estimate of the world-frame specific force
+  ``fW_hat = R_hat f_B + xi`` (what the position says the vehicle's acceleration is, plus g);
+* an **attitude observer** on the unit quaternion, propagated with the bias-corrected gyro and
+  corrected by ``sigma = k1 (f_B/|f_B|) x R_hat^T (fW_hat/|fW_hat|)``: the rotation that brings the
+  measured specific-force direction onto the one the position implies. ``sigma`` is perpendicular
+  to ``f_B``, i.e. (without external force) to the body z axis: it never rotates the estimate
+  about the thrust axis, so it corrects tilt only and leaves the heading to the gyro;
+* a **gyro-bias estimate** ``b_hat' = -kI sigma``, projected onto a ball of radius ``bias_max``
+  so that it stays bounded. Because ``sigma`` is perpendicular to ``f_B``, the bias estimate never
+  moves along the instantaneous unobservable axis (the direction of the specific force).
+
+The accelerometer is never taken for a gravity sensor: on a circle it reads (0, 0, T/m) whatever
+the tilt, and the tilt comes from the position through ``xi``. Discretisation (tick period h): the
+attitude is propagated over [t_{k-1}, t_k] by the exact quaternion exponential of the trapezoidal
+gyro rate (minus the bias, plus the previous tick's correction); the TMO by the trapezoid of the
+specific-force estimates of both ends, with its innovation terms by forward Euler. See
+docs/estimation.md for the derivation, the gains, the alignment options and the measured costs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from quadmj.rotations import quat_from_euler
+from quadmj.types import Measurement, Quat, Vec3
+
+ALIGNMENTS: tuple[str, ...] = ("aligned", "level")
+"""How the estimate is initialised at t = 0 (see :class:`EstimatorSettings`)."""
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorSettings:
+    """The scenario's ``estimator:`` section (defaults documented in docs/estimation.md).
+
+    Attributes:
+      alignment: ``aligned``: the estimate starts from the true initial attitude, as after a
+        ground alignment (the run loop hands the true quaternion to :meth:`AttitudeEstimator.reset`
+        once, at t = 0, and never again); ``level``: roll and pitch from the first accelerometer
+        sample taken as gravity (the vehicle at rest), yaw 0.
+      misalignment: (roll, pitch, yaw) [rad] added to the initial Euler angles, to test
+        convergence.
+      k_attitude: k1 [1/s], gain of the attitude correction sigma (tilt convergence rate).
+      k_bias: kI [1/s], gain of the gyro-bias estimate, b_hat' = -kI sigma (the tilt/bias loop is
+        s^2 + k1 s + k1 kI).
+      position_bandwidth: w [rad/s], the TMO's triple pole: gains (3 w, 3 w^2, w^3).
+      bias_max: radius [rad/s] of the ball the bias estimate is projected onto.
+    """
+
+    alignment: str = "aligned"
+    misalignment: Vec3 = (0.0, 0.0, 0.0)
+    k_attitude: float = 2.0
+    k_bias: float = 0.5
+    position_bandwidth: float = 10.0
+    bias_max: float = 0.2
+
+
+def level_attitude(specific_force: Vec3, yaw: float = 0.0) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) of a vehicle at rest whose accelerometer reads ``specific_force``.
+
+    At rest ``f_B = R^T g e3 = g (-sin theta, sin phi cos theta, cos phi cos theta)``.
+    """
+    fx, fy, fz = specific_force
+    return math.atan2(fy, fz), math.atan2(-fx, math.sqrt(fy * fy + fz * fz)), yaw
+
+
+class AttitudeEstimator:
+    """Position-aided attitude and gyro-bias observer (Grip et al. 2015 style, one vector pair).
+
+    Use: :meth:`reset` once with the first measurement (and, for ``aligned``, the alignment
+    quaternion), then :meth:`update` with every later tick's measurement. After either call the
+    estimate is in the attributes:
+
+    * ``quaternion``: attitude estimate, body -> world, (w, x, y, z);
+    * ``rate``: bias-corrected body rate ``Omega_m - b_hat`` [rad/s];
+    * ``bias``: gyro-bias estimate [rad/s];
+    * ``velocity``: the TMO's velocity estimate in W [m/s] (internal: a controller may read it
+      only if it says so, see quadmj.controllers.base);
+    * ``innovation``: position innovation ``p - p_hat`` [m] (after the prediction to this tick).
+    """
+
+    __slots__ = (
+        "_b",
+        "_bmax2",
+        "_fw",
+        "_g",
+        "_h",
+        "_k1",
+        "_kI",
+        "_kp",
+        "_kv",
+        "_kx",
+        "_p",
+        "_sig",
+        "_v",
+        "_w",
+        "_xi",
+        "bias",
+        "innovation",
+        "quaternion",
+        "rate",
+        "settings",
+        "velocity",
+    )
+
+    def __init__(self, settings: EstimatorSettings, period: float, gravity: float):
+        """Builds the observer for a tick period ``period`` [s] and gravity ``gravity`` [m/s^2]."""
+        if settings.alignment not in ALIGNMENTS:
+            raise ValueError(f"unknown alignment {settings.alignment!r}")
+        self.settings = settings
+        self._h = float(period)
+        self._g = float(gravity)
+        w = settings.position_bandwidth
+        self._kp, self._kv, self._kx = 3.0 * w, 3.0 * w * w, w * w * w
+        self._k1 = settings.k_attitude
+        self._kI = settings.k_bias
+        self._bmax2 = settings.bias_max * settings.bias_max
+        zero = (0.0, 0.0, 0.0)
+        self.quaternion: Quat = (1.0, 0.0, 0.0, 0.0)
+        self.rate: Vec3 = zero
+        self.bias: Vec3 = zero
+        self.velocity: Vec3 = zero
+        self.innovation: Vec3 = zero
+        self._b = zero
+        self._sig = zero
+        self._w = zero
+        self._p = zero
+        self._v = zero
+        self._xi = zero
+        self._fw = zero
+
+    def reset(self, meas: Measurement, quaternion: Quat | None = None) -> None:
+        """Initialises the estimate at the first tick (alignment).
+
+        Args:
+          meas: the first measurement. The vehicle is assumed at rest (alignment is done on the
+            ground or in a steady hover): velocity 0, world specific force ``g e3``.
+          quaternion: the true initial attitude, required for ``alignment: aligned`` and ignored
+            for ``level``. This is the one place truth enters: an alignment, never an oracle.
+
+        Raises:
+          ValueError: ``aligned`` without a quaternion.
+        """
+        s = self.settings
+        if s.alignment == "aligned":
+            if quaternion is None:
+                raise ValueError("alignment 'aligned' needs the initial attitude")
+            from quadmj.rotations import euler_from_quat
+
+            roll, pitch, yaw = euler_from_quat(quaternion)
+        else:
+            roll, pitch, yaw = level_attitude(meas.specific_force)
+        dr, dp, dy = s.misalignment
+        q = quat_from_euler(roll + dr, pitch + dp, yaw + dy)
+        self.quaternion = q
+        zero = (0.0, 0.0, 0.0)
+        self._b = self.bias = zero
+        self._sig = zero
+        self._w = meas.angular_rate
+        self.rate = meas.angular_rate
+        self._p = meas.position
+        self._v = self.velocity = zero
+        self.innovation = zero
+        # At rest the world specific force is g e3: xi = g e3 - R_hat f_B, so fW_hat = g e3.
+        r = _rotate(q, meas.specific_force)
+        self._xi = (-r[0], -r[1], self._g - r[2])
+        self._fw = (0.0, 0.0, self._g)
+
+    def update(self, meas: Measurement) -> None:
+        """Advances the estimate from the previous tick to ``meas`` (one tick period later)."""
+        sqrt = math.sqrt
+        h = self._h
+        fx, fy, fz = meas.specific_force
+        wx, wy, wz = meas.angular_rate
+        ox, oy, oz = self._w
+        bx, by, bz = self._b
+        sx, sy, sz = self._sig
+        # 1. attitude: q <- q (x) Exp(h u), u = trapezoidal gyro - bias + last correction
+        ux = h * (0.5 * (ox + wx) - bx + sx)
+        uy = h * (0.5 * (oy + wy) - by + sy)
+        uz = h * (0.5 * (oz + wz) - bz + sz)
+        n2 = ux * ux + uy * uy + uz * uz
+        if n2 < 1e-10:  # series of cos(a/2), sin(a/2)/a (error < 1e-22)
+            c = 1.0 - 0.125 * n2
+            s = 0.5 - n2 / 48.0
+        else:
+            a = sqrt(n2)
+            c = math.cos(0.5 * a)
+            s = math.sin(0.5 * a) / a
+        dx, dy, dz = s * ux, s * uy, s * uz
+        qw, qx, qy, qz = self.quaternion
+        rw = qw * c - qx * dx - qy * dy - qz * dz
+        rx = qw * dx + qx * c + qy * dz - qz * dy
+        ry = qw * dy - qx * dz + qy * c + qz * dx
+        rz = qw * dz + qx * dy - qy * dx + qz * c
+        n = 1.0 / sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
+        qw, qx, qy, qz = rw * n, rx * n, ry * n, rz * n
+        self.quaternion = (qw, qx, qy, qz)
+        # rotation matrix of the new estimate (rows)
+        xx, yy, zz = qx * qx, qy * qy, qz * qz
+        xy, xz, yz = qx * qy, qx * qz, qy * qz
+        wx_, wy_, wz_ = qw * qx, qw * qy, qw * qz
+        r11, r12, r13 = 1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz_), 2.0 * (xz + wy_)
+        r21, r22, r23 = 2.0 * (xy + wz_), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx_)
+        r31, r32, r33 = 2.0 * (xz - wy_), 2.0 * (yz + wx_), 1.0 - 2.0 * (xx + yy)
+        # 2. TMO over [t_{k-1}, t_k] with the previous innovation e
+        ex, ey, ez = self.innovation
+        kp, kv, kx = self._kp, self._kv, self._kx
+        # xi' = kx e - R_hat (sigma x f): the correction sigma_{k-1}, just applied to R_hat,
+        # must not move fW_hat (it rotates R_hat f toward fW_hat, not fW_hat along with it).
+        cx = h * (sy * fz - sz * fy)
+        cy = h * (sz * fx - sx * fz)
+        cz = h * (sx * fy - sy * fx)
+        xi0, xi1, xi2 = self._xi
+        xi0 += h * kx * ex - (r11 * cx + r12 * cy + r13 * cz)
+        xi1 += h * kx * ey - (r21 * cx + r22 * cy + r23 * cz)
+        xi2 += h * kx * ez - (r31 * cx + r32 * cy + r33 * cz)
+        self._xi = (xi0, xi1, xi2)
+        a0 = r11 * fx + r12 * fy + r13 * fz + xi0  # fW_hat at t_k
+        a1 = r21 * fx + r22 * fy + r23 * fz + xi1
+        a2 = r31 * fx + r32 * fy + r33 * fz + xi2
+        f0, f1, f2 = self._fw
+        self._fw = (a0, a1, a2)
+        v0, v1, v2 = self._v
+        hh = 0.5 * h
+        n0 = v0 + h * (0.5 * (f0 + a0) + kv * ex)
+        n1 = v1 + h * (0.5 * (f1 + a1) + kv * ey)
+        n2v = v2 + h * (0.5 * (f2 + a2) - self._g + kv * ez)
+        p0, p1, p2 = self._p
+        p0 += hh * (v0 + n0) + h * kp * ex
+        p1 += hh * (v1 + n1) + h * kp * ey
+        p2 += hh * (v2 + n2v) + h * kp * ez
+        self._p = (p0, p1, p2)
+        self._v = self.velocity = (n0, n1, n2v)
+        pm = meas.position
+        self.innovation = (pm[0] - p0, pm[1] - p1, pm[2] - p2)
+        # 3. correction: sigma = k1 f x (R_hat^T fW_hat) / (|f| |fW_hat|)
+        d = (fx * fx + fy * fy + fz * fz) * (a0 * a0 + a1 * a1 + a2 * a2)
+        if d > 1e-12:
+            k = self._k1 / sqrt(d)
+            gx = r11 * a0 + r21 * a1 + r31 * a2
+            gy = r12 * a0 + r22 * a1 + r32 * a2
+            gz = r13 * a0 + r23 * a1 + r33 * a2
+            sx = k * (fy * gz - fz * gy)
+            sy = k * (fz * gx - fx * gz)
+            sz = k * (fx * gy - fy * gx)
+        else:  # free fall: no direction to align
+            sx = sy = sz = 0.0
+        self._sig = (sx, sy, sz)
+        # 4. bias: b <- Proj(b - h kI sigma) onto the ball |b| <= bias_max
+        hk = h * self._kI
+        bx -= hk * sx
+        by -= hk * sy
+        bz -= hk * sz
+        b2 = bx * bx + by * by + bz * bz
+        if b2 > self._bmax2:
+            sc = sqrt(self._bmax2 / b2)
+            bx, by, bz = bx * sc, by * sc, bz * sc
+        self._b = self.bias = (bx, by, bz)
+        self._w = (wx, wy, wz)
+        self.rate = (wx - bx, wy - by, wz - bz)
+
+
+def _rotate(q: Quat, v: Vec3) -> Vec3:
+    """R(q) v for a unit quaternion (w, x, y, z)."""
+    w, x, y, z = q
+    vx, vy, vz = v
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return (
+        vx + w * tx + (y * tz - z * ty),
+        vy + w * ty + (z * tx - x * tz),
+        vz + w * tz + (x * ty - y * tx),
+    )
