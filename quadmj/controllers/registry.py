@@ -12,6 +12,8 @@ run time with :func:`register` (handy in tests and notebooks).
 
 from __future__ import annotations
 
+import functools
+import sys
 from importlib import import_module
 from importlib.metadata import entry_points
 
@@ -29,10 +31,18 @@ _BUILTIN = {
 _runtime: dict[str, type[Controller]] = {}
 
 
+@functools.lru_cache(maxsize=4)
+def _installed(search_path: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
+    # Scanning the installed distributions costs ~13 ms, twice per scenario load (a sweep loads
+    # thousands), so the scan is kept per sys.path: a changed path (a package added at run
+    # time) scans again.
+    return tuple((ep.name, ep.value) for ep in entry_points(group=GROUP))
+
+
 def _targets() -> dict[str, str]:
     targets = dict(_BUILTIN)
-    for ep in entry_points(group=GROUP):
-        targets.setdefault(ep.name, ep.value)
+    for name, value in _installed(tuple(sys.path)):
+        targets.setdefault(name, value)
     return targets
 
 
