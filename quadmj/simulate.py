@@ -146,13 +146,23 @@ def git_commit() -> str | None:
     return out.stdout.strip() or None if out.returncode == 0 else None
 
 
-def versions() -> dict[str, Any]:
-    import rerun
+@functools.cache
+def _distribution_version(name: str) -> str | None:
+    # Read from the installed metadata: importing rerun only for its version costs ~0.4 s of
+    # start-up on a run that writes no recording.
+    from importlib.metadata import PackageNotFoundError, version
 
+    try:
+        return version(name)
+    except PackageNotFoundError:
+        return None
+
+
+def versions() -> dict[str, Any]:
     return {
         "quadmj": __version__,
         "mujoco": mujoco.__version__,
-        "rerun": rerun.__version__,
+        "rerun": _distribution_version("rerun-sdk"),
         "numpy": np.__version__,
         "python": sys.version.split()[0],
         "git_commit": git_commit(),
