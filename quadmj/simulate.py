@@ -23,7 +23,7 @@ import math
 import struct
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import MutableMapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -231,13 +231,25 @@ def state_termination(
     return None
 
 
-def build(scenario: Scenario) -> Setup:
-    """Compiles the plant, the nominal model, the controller, reference, disturbances, sensors.
+ModelCache = MutableMapping[Any, tuple[VehicleParams, Any]]
+"""Compiled models by (plant section, timestep): see :func:`build`."""
+
+
+def compile_models(scenario: Scenario, models: ModelCache | None = None):
+    """The nominal vehicle parameters and the compiled, overridden model of a scenario's plant.
+
+    Args:
+      scenario: the scenario (its ``plant`` section and ``timestep`` decide the model).
+      models: a cache to reuse compiled models from and store them in (a sweep worker keeps one
+        across runs). A model is never modified after compiling, and every run gets a fresh
+        ``MjData``, so a cached model gives the same results as a fresh compile.
 
     Raises:
-      ConfigError: for inconsistent settings found only now (e.g. a scaled inertia that no
-        longer compiles).
+      ConfigError: the overridden model does not compile.
     """
+    key = (scenario.plant, scenario.timestep)
+    if models is not None and key in models:
+        return models[key]
     spec = load_spec(scenario.plant.model)
     nominal = vehicle_params(spec.compile())
     apply_overrides(spec, scenario.plant, scenario.timestep)
@@ -245,6 +257,23 @@ def build(scenario: Scenario) -> Setup:
         model = spec.compile()
     except ValueError as exc:  # e.g. scaled inertia that violates the triangle inequality
         raise ConfigError("plant", f"the overridden model does not compile: {exc}") from exc
+    if models is not None:
+        models[key] = (nominal, model)
+    return nominal, model
+
+
+def build(scenario: Scenario, models: ModelCache | None = None) -> Setup:
+    """Compiles the plant, the nominal model, the controller, reference, disturbances, sensors.
+
+    Args:
+      scenario: a validated scenario.
+      models: optional cache of compiled models (see :func:`compile_models`).
+
+    Raises:
+      ConfigError: for inconsistent settings found only now (e.g. a scaled inertia that no
+        longer compiles).
+    """
+    nominal, model = compile_models(scenario, models)
     plant = Plant(model)
     told = plant.vehicle if scenario.plant.controller_model == "actual" else nominal
     # The scenario loader has checked the oracle channels against the controller's declaration.
@@ -282,19 +311,23 @@ class _ProgressBar:
             sys.stderr.flush()
 
 
-def run(scenario: Scenario, progress: bool | None = None) -> Result:
+def run(
+    scenario: Scenario, progress: bool | None = None, *, models: ModelCache | None = None
+) -> Result:
     """Runs a scenario to completion or to an early stop and scores it.
 
     Args:
       scenario: a validated scenario (``quadmj.scenario.load_scenario``).
       progress: True shows a progress bar on stderr from the start, False never; None (default)
         shows it once the run has taken about two seconds. Only when stderr is a terminal.
+      models: optional cache of compiled models, reused across runs (see
+        :func:`compile_models`); None compiles afresh.
 
     Raises:
       ConfigError, InitialStateError: bad input found while building (nothing has run yet).
     """
     t_start = time.perf_counter()
-    setup = build(scenario)
+    setup = build(scenario, models)
     sc = scenario
     plant, ctrl, traj, dist, sens = (
         setup.plant,
