@@ -424,6 +424,9 @@ def _apply_overrides(doc: dict[str, Any], overrides: Sequence[str]) -> list[str]
                 OVERRIDE_SOURCE,
             )
         key = ".".join(parts)
+        index_match = _INDEX.fullmatch(parts[-1])
+        if index_match:  # one component of a vector: ``initial.attitude[1]=0.2``
+            parts[-1] = index_match.group(1)
         try:
             value = parse_yaml(text)
         except yaml.YAMLError as err:
@@ -442,9 +445,45 @@ def _apply_overrides(doc: dict[str, Any], overrides: Sequence[str]) -> list[str]
                     OVERRIDE_SOURCE,
                 )
             node = child
+        if index_match:
+            value = _set_component(node, parts, int(index_match.group(2)), value)
+            key = ".".join(parts)
         node[parts[-1]] = value
         paths.append(key)
     return paths
+
+
+_INDEX = re.compile(r"(.+)\[(\d+)\]")
+"""The last part of an override key may index a vector: ``name[i]``."""
+
+_VECTOR_DEFAULTS: Mapping[str, type] = MappingProxyType(
+    {"plant": PlantConfig, "initial": InitialState, "termination": TerminationConfig}
+)
+"""Sections whose vector fields an indexed override may start from the default of."""
+
+
+def _set_component(node: dict[str, Any], parts: Sequence[str], index: int, value: Any) -> list:
+    """``node[parts[-1]]`` (or its schema default) as a list with component ``index`` replaced."""
+    key = ".".join(parts)
+    current = node.get(parts[-1])
+    if current is None and len(parts) == 2 and parts[0] in _VECTOR_DEFAULTS:
+        try:
+            current = _default(_VECTOR_DEFAULTS[parts[0]], parts[1])
+        except KeyError:
+            current = None
+    if not isinstance(current, list | tuple):
+        raise ConfigError(
+            key,
+            f"is {_show(current)}, not a list, so component [{index}] cannot be set",
+            OVERRIDE_SOURCE,
+        )
+    if index >= len(current):
+        raise ConfigError(
+            key, f"has {len(current)} components, so [{index}] is out of range", OVERRIDE_SOURCE
+        )
+    out = list(current)
+    out[index] = value
+    return out
 
 
 # --------------------------------------------------------------------------------------------
