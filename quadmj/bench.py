@@ -31,58 +31,67 @@ import shlex
 import sys
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from quadmj import __version__
-from quadmj.errors import ConfigError, InitialStateError
+from quadmj.errors import ConfigError
 
-CONTROLLERS: dict[str, tuple[str, ...]] = {
-    "paper": (
-        "controller.name=hierarchical_blf",
-        "controller.gains={}",
-        "controller.oracle=[]",
+
+@dataclass(frozen=True)
+class Column:
+    """A benchmark column: ``--set`` overrides applied on top of each scenario, and what it is."""
+
+    overrides: tuple[str, ...]
+    description: str
+
+
+COLUMNS: dict[str, Column] = {
+    "paper": Column(
+        ("controller.name=hierarchical_blf", "controller.gains={}", "controller.oracle=[]"),
+        "hierarchical_blf, printed gains (gains reset to the defaults)",
     ),
-    "paper_bounded": (
-        "controller.name=hierarchical_blf",
-        "controller.gains={xy_levels: true}",
-        "controller.oracle=[]",
+    "paper_bounded": Column(
+        (
+            "controller.name=hierarchical_blf",
+            "controller.gains={xy_levels: true}",
+            "controller.oracle=[]",
+        ),
+        "hierarchical_blf, printed gains + bounded-level x/y form (xy_levels: true)",
     ),
-    "lee_oracle": (
-        "controller.name=lee_oracle",
-        "controller.gains={}",
-        "controller.oracle=[velocity]",
+    "lee_oracle": Column(
+        ("controller.name=lee_oracle", "controller.gains={}", "controller.oracle=[velocity]"),
+        "Lee et al. SE(3) geometric control with the TRUE velocity (oracle channel)",
     ),
-    "lee_oracle_stiff": (
-        "controller.name=lee_oracle",
-        "controller.gains={kx: 144, kv: 17, kR: [60, 60, 12.8], kW: [1.7, 1.7, 1.0]}",
-        "controller.oracle=[velocity]",
+    "lee_oracle_stiff": Column(
+        (
+            "controller.name=lee_oracle",
+            "controller.gains={kx: 144, kv: 17, kR: [60, 60, 12.8], kW: [1.7, 1.7, 1.0]}",
+            "controller.oracle=[velocity]",
+        ),
+        "lee_oracle with gains matched to the paper's position bandwidth (kx = 144 s^-2, about"
+        " 12 rad/s) and a 50 rad/s attitude loop: what velocity feedback buys at equal stiffness",
     ),
-    "lee_estimated": (
-        "controller.name=lee_estimated",
-        "controller.gains={}",
-        "controller.oracle=[]",
+    "lee_estimated": Column(
+        ("controller.name=lee_estimated", "controller.gains={}", "controller.oracle=[]"),
+        "Lee et al. SE(3) geometric control, velocity from finite differences",
     ),
-    "scenario": (),
+    "scenario": Column((), "the scenario's own controller and gains, as written"),
 }
-"""Column name -> ``--set`` overrides. ``paper``: the seed paper's controller with its printed
-gains (resets gains a scenario tuned); ``paper_bounded``: the same with the bounded-level x/y
-form (CONTROL_SPEC 4.5); ``lee_oracle``: geometric SE(3) control with the true velocity (oracle);
+"""The columns of the matrix, in order: name -> overrides and description. A new column (e.g. an
+ablation) is one entry here. ``paper``: the seed paper's controller with its printed gains
+(resets gains a scenario tuned); ``paper_bounded``: the same with the bounded-level x/y form
+(CONTROL_SPEC 4.5); ``lee_oracle``: geometric SE(3) control with the true velocity (oracle);
 ``lee_oracle_stiff``: the oracle with gains as stiff as the paper's position loop;
 ``lee_estimated``: the same law with a finite-difference velocity estimate; ``scenario``: as
-written."""
+written. The matrix is a sweep over this controller axis (a ``cases`` axis, quadmj.sweep)."""
 
-DESCRIPTIONS: dict[str, str] = {
-    "paper": "hierarchical_blf, printed gains (gains reset to the defaults)",
-    "paper_bounded": "hierarchical_blf, printed gains + bounded-level x/y form (xy_levels: true)",
-    "lee_oracle": "Lee et al. SE(3) geometric control with the TRUE velocity (oracle channel)",
-    "lee_oracle_stiff": (
-        "lee_oracle with gains matched to the paper's position bandwidth (kx = 144 s^-2, about"
-        " 12 rad/s) and a 50 rad/s attitude loop: what velocity feedback buys at equal stiffness"
-    ),
-    "lee_estimated": "Lee et al. SE(3) geometric control, velocity from finite differences",
-    "scenario": "the scenario's own controller and gains, as written",
-}
+CONTROLLERS: dict[str, tuple[str, ...]] = {k: c.overrides for k, c in COLUMNS.items()}
+"""Column name -> ``--set`` overrides (a view of :data:`COLUMNS`)."""
+
+DESCRIPTIONS: dict[str, str] = {k: c.description for k, c in COLUMNS.items()}
+"""Column name -> description (a view of :data:`COLUMNS`)."""
 
 ORACLE_MARK = "†"
 SERIES_POINTS = 1500  # points kept per cell for the error-vs-time plot
@@ -204,74 +213,71 @@ def _series(result) -> dict[str, list[float]]:
     return {"t": t, "position_error_m": emax}
 
 
+def _cell(run, rec: Mapping[str, Any], column: str) -> dict[str, Any]:
+    """A matrix cell (docs/benchmark.md) from a sweep run and its record."""
+    sc = run.scenario
+    metrics = dict(rec["metrics"])
+    refused = rec["status"] == "refused"
+    reason = rec["message"][len("refused: ") :] if refused else None
+    return {
+        "scenario": sc.name if sc is not None else run.file.stem,
+        "scenario_file": str(run.file),
+        "controller": column,
+        "overrides": list(run.overrides),
+        "controller_name": sc.controller.name if sc is not None else None,
+        "status": rec["status"],
+        "passed": bool(rec["passed"]),
+        "termination": rec["termination"],
+        "termination_time_s": metrics.get("simulated_time_s"),
+        "message": rec["message"],
+        "refused_reason": reason,
+        "uses_velocity": bool(
+            metrics.get("uses_velocity", sc is not None and "velocity" in sc.controller.oracle)
+        ),
+        "summary": _summary(metrics),
+        "violations": list(rec["violations"]),
+        "thresholds": (
+            {k: list(v) if isinstance(v, tuple) else v for k, v in sc.thresholds.items()}
+            if sc is not None
+            else {}
+        ),
+        "metrics": metrics,
+        "wall_s": rec["wall_s"],
+        "series": rec.get("series") or {"t": [], "position_error_m": []},
+    }
+
+
+def as_sweep(
+    scenario_paths: Sequence[str | Path],
+    controllers: Sequence[str] | Mapping[str, Sequence[str]] | None = None,
+    quick: float | None = None,
+):
+    """The matrix as a sweep: the scenarios x a ``controller`` cases axis (one run per cell, the
+    scenario's own seed), with ``--quick`` as a per-scenario duration cap."""
+    from quadmj.sweep import Axis, Sweep
+
+    if quick is not None and not (quick > 0 and math.isfinite(quick)):
+        raise ConfigError("--quick", f"expected a positive number of seconds, got {quick!r}")
+    files = scenario_files(scenario_paths)
+    columns = _controller_columns(controllers)
+    axis = Axis("controller", tuple(columns), tuple(tuple(ov) for ov in columns.values()))
+    return Sweep(
+        name="bench",
+        description="controllers x scenarios",
+        source=Path("bench"),
+        scenarios=tuple(files),
+        dims=((axis,),),
+        per_scenario={f: tuple(_quick_override(f, quick)) for f in files},
+    )
+
+
 def run_cell(path: str | Path, column: str, overrides: Sequence[str], quick: float | None = None):
     """Runs one scenario x controller cell; returns its result dict (see docs/benchmark.md).
 
     A controller that cannot be configured for the scenario or refuses the initial state gives
-    ``status: "refused"``; the scenario file itself is assumed valid (checked by run_matrix).
+    ``status: "refused"``; the scenario file itself must be valid (ConfigError otherwise).
     """
-    from quadmj.plant import ModelError
-    from quadmj.scenario import load_scenario
-    from quadmj.simulate import run
-
-    path = Path(path)
-    ov = [*overrides, *_quick_override(path, quick)]
-    cell: dict[str, Any] = {
-        "scenario": None,
-        "scenario_file": str(path),
-        "controller": column,
-        "overrides": ov,
-        "controller_name": None,
-        "status": "refused",
-        "passed": False,
-        "termination": None,
-        "termination_time_s": None,
-        "message": "",
-        "refused_reason": None,
-        "uses_velocity": False,
-        "summary": _summary({}),
-        "violations": [],
-        "thresholds": {},
-        "metrics": {},
-        "wall_s": None,
-        "series": {"t": [], "position_error_m": []},
-    }
-    t0 = time.perf_counter()
-    try:
-        scenario = load_scenario(path, ov)
-        cell["scenario"] = scenario.name
-        cell["controller_name"] = scenario.controller.name
-        cell["uses_velocity"] = "velocity" in scenario.controller.oracle
-        cell["thresholds"] = {
-            k: list(v) if isinstance(v, tuple) else v for k, v in scenario.thresholds.items()
-        }
-        result = run(scenario, progress=False)
-    except (ConfigError, InitialStateError, ModelError) as exc:
-        reason = exc.message if isinstance(exc, ConfigError) else str(exc)
-        if isinstance(exc, ConfigError) and exc.key:
-            reason = f"{exc.key}: {reason}"
-        cell["refused_reason"] = " ".join(reason.split())
-        cell["message"] = f"refused: {cell['refused_reason']}"
-        if cell["scenario"] is None:
-            cell["scenario"] = path.stem
-        cell["wall_s"] = time.perf_counter() - t0
-        return cell
-    cell["wall_s"] = time.perf_counter() - t0
-    cell["status"] = "pass" if result.passed else "fail"
-    cell["passed"] = result.passed
-    cell["termination"] = result.termination.value
-    cell["termination_time_s"] = result.metrics.get("simulated_time_s")
-    cell["message"] = result.message
-    cell["uses_velocity"] = bool(result.metrics.get("uses_velocity", False))
-    cell["metrics"] = result.metrics
-    cell["violations"] = result.violations
-    cell["summary"] = _summary(result.metrics)
-    cell["series"] = _series(result)
-    return cell
-
-
-def _cell_job(job: tuple[str, str, tuple[str, ...], float | None]) -> dict[str, Any]:
-    return run_cell(*job)
+    return run_matrix([path], {column: tuple(overrides)}, quick)[0]
 
 
 def run_matrix(
@@ -281,16 +287,18 @@ def run_matrix(
     *,
     jobs: int = 1,
     log=None,
+    ray: str | bool | None = None,
 ) -> list[dict[str, Any]]:
-    """Runs every controller column on every scenario.
+    """Runs every controller column on every scenario, as a sweep (quadmj.sweep's executors).
 
     Args:
       scenario_paths: scenario files and/or directories (their ``*.yaml``).
-      controllers: column names from :data:`CONTROLLERS` (default: all), or a mapping
+      controllers: column names from :data:`COLUMNS` (default: all), or a mapping
         column name -> ``--set`` overrides for custom columns.
       quick: cap every scenario's duration at this many seconds (smoke tests).
       jobs: worker processes (1: sequential in this process).
       log: a text stream for one progress line per cell (None: silent).
+      ray: run the cells as Ray tasks (see :func:`quadmj.sweep.execute_runs`).
 
     Returns:
       One dict per cell, scenario-major, columns in the given order (see docs/benchmark.md;
@@ -300,43 +308,29 @@ def run_matrix(
       ConfigError: a scenario path is missing or a scenario file (as written) is invalid, or an
         unknown controller column.
     """
-    from quadmj.scenario import load_scenario
+    from quadmj.sweep import execute_runs, plan
 
-    if quick is not None and not (quick > 0 and math.isfinite(quick)):
-        raise ConfigError("--quick", f"expected a positive number of seconds, got {quick!r}")
-    files = scenario_files(scenario_paths)
-    columns = _controller_columns(controllers)
-    for f in files:  # the scenarios as written must be valid: bad input, not a result
-        load_scenario(f)
-    jobs_list = [(str(f), c, tuple(ov), quick) for f in files for c, ov in columns.items()]
-    total = len(jobs_list)
-    cells: list[dict[str, Any]] = []
+    sweep = as_sweep(scenario_paths, controllers, quick)
+    runs = plan(sweep, invalid="refuse")
+    total = len(runs)
+    counter = [0]
 
-    def report(k: int, cell: dict[str, Any]) -> None:
+    def report(run, rec: Mapping[str, Any]) -> None:
         if log is None:
             return
-        status = cell["status"]
-        if status == "fail" and cell["termination"] != "completed":
-            status += f" ({cell['termination']})"
+        counter[0] += 1
+        status = rec["status"]
+        if status == "fail" and rec["termination"] != "completed":
+            status += f" ({rec['termination']})"
+        name = run.scenario.name if run.scenario is not None else run.file.stem
         log.write(
-            f"[{k:>3}/{total}] {cell['scenario']:<18} {cell['controller']:<14} {status:<24}"
-            f" {cell['wall_s']:6.2f} s\n"
+            f"[{counter[0]:>3}/{total}] {name:<18} {run.axes['controller']:<14} {status:<24}"
+            f" {rec['wall_s']:6.2f} s\n"
         )
         log.flush()
 
-    if jobs <= 1 or total <= 1:
-        for k, job in enumerate(jobs_list, 1):
-            cell = _cell_job(job)
-            cells.append(cell)
-            report(k, cell)
-        return cells
-    import multiprocessing as mp
-
-    with mp.get_context("spawn").Pool(min(jobs, total)) as pool:
-        for k, cell in enumerate(pool.imap(_cell_job, jobs_list), 1):
-            cells.append(cell)
-            report(k, cell)
-    return cells
+    records = execute_runs(runs, None, jobs=jobs, ray=ray, series=True, progress=False, log=report)
+    return [_cell(r, rec, r.axes["controller"]) for r, rec in zip(runs, records, strict=True)]
 
 
 # ----------------------------------------------------------------------------------------------
