@@ -438,27 +438,35 @@ def sweep_from_dict(doc: Any, source: Path) -> Sweep:
     return sweep
 
 
+def _read_yaml(path: Path) -> Any:
+    """A YAML file parsed by quadmj's one safe reader; ConfigError (naming the file) otherwise."""
+    import yaml
+
+    from quadmj._yaml import FileProblem, parse_yaml, read_regular_file
+    from quadmj.scenario import _yaml_error
+
+    source = path.name or str(path)
+    try:
+        text = read_regular_file(path)
+    except FileProblem as problem:
+        raise ConfigError("", str(problem), source) from None
+    try:
+        return parse_yaml(text)
+    except yaml.YAMLError as err:
+        raise _yaml_error(err, source) from None
+
+
 def load_sweep(path: str | Path) -> Sweep:
     """Reads and validates a sweep file.
 
     Raises:
       ConfigError: one line, ``<file>: <key>: <problem>``.
     """
-    from quadmj.scenario import _yaml_error, parse_yaml
-
     path = Path(path)
     source = path.name or str(path)
-    if not path.is_file():
-        raise ConfigError("", "file not found", str(path))
-    try:
-        text = path.read_text(encoding="utf-8")
-        doc = parse_yaml(text)
-    except UnicodeDecodeError:
-        raise ConfigError("", "could not read file: not UTF-8 text", source) from None
-    except OSError as err:
-        raise ConfigError("", f"could not read file: {err.strerror or err}", source) from None
-    except Exception as err:  # yaml.YAMLError (yaml is imported by the scenario module)
-        raise _yaml_error(err, source) from None  # type: ignore[arg-type]
+    doc = _read_yaml(path)
+    if doc is None:
+        raise ConfigError("", "file is empty; expected a mapping of sweep keys", source)
     try:
         return sweep_from_dict(doc, path.resolve())
     except ConfigError as err:
@@ -514,16 +522,7 @@ class _ScenarioFile:
 
 
 def _read_scenario(path: Path) -> _ScenarioFile:
-    from quadmj.scenario import _yaml_error, parse_yaml
-
-    try:
-        doc = parse_yaml(path.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise ConfigError("", f"could not read file: {err.strerror or err}", path.name) from None
-    except UnicodeDecodeError:
-        raise ConfigError("", "could not read file: not UTF-8 text", path.name) from None
-    except Exception as err:  # yaml.YAMLError
-        raise _yaml_error(err, path.name) from None  # type: ignore[arg-type]
+    doc = _read_yaml(path)
     if doc is None:
         raise ConfigError("", "file is empty; expected a mapping of scenario keys", path.name)
     return _ScenarioFile(path, doc, path.name)
@@ -1020,7 +1019,7 @@ def to_table(rows: Sequence[Mapping[str, Any]]):
     return pa.table({n: _column([row.get(n) for row in rows]) for n in names})
 
 
-def _atomic(path: Path, write: Callable[[Path], None]) -> None:
+def _atomic(path: Path, write: Callable[[Path], object]) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     write(tmp)
     os.replace(tmp, path)
@@ -1096,7 +1095,7 @@ def summarize(rows: Sequence[Mapping[str, Any]], axis_keys: Sequence[str]) -> li
                 if c not in skip and (v is None or (_is_num(v))):
                     names.setdefault(c, None)
         for c in names:
-            metrics[c] = _percentiles([r.get(c) for r in grp if _is_num(r.get(c))])
+            metrics[c] = _percentiles([float(r[c]) for r in grp if _is_num(r.get(c))])
         cells.append(
             {
                 "scenario": gk[0],
