@@ -18,7 +18,9 @@ Interface:
   ``reference_observation=True`` the desired flat output at the same instant is added under
   ``reference_position``, ``reference_velocity``, ``reference_acceleration``, ``reference_jerk``
   (3 each), ``reference_yaw``, ``reference_yaw_rate`` (shape ``()``): the reference is a command,
-  not a measurement of the vehicle. It is always available as ``env.task.reference()``.
+  not a measurement of the vehicle. It is always available as ``env.task.reference()``. With
+  ``flat_observation=True`` the observation is one float64 vector under ``"observations"``, the
+  values in that order (:func:`observation_layout`), and the spec says so.
 * **reward**, after each control step, at the state reached and the reference of that instant:
 
       r = -( |p - p_d|^2 + 0.1 * wrap(psi - psi_d)^2 )     [m^2, rad^2]
@@ -27,8 +29,9 @@ Interface:
   the true state (a reward is the experimenter's score, never an input of the policy).
 * **termination**: as the CLI run, checked after every physics step: non-finite position,
   position error beyond ``termination.fly_away_m`` or ground contact end the episode with
-  discount 0 (``env.task.termination`` says which); reaching ``duration`` ends it with discount 1.
-  The controller-specific barrier check of the CLI run is not the environment's business.
+  discount 0 (``env.task.termination`` says which), also when it happens on the last step;
+  reaching ``duration`` ends it with discount 1. The controller-specific barrier check of the CLI
+  run is not the environment's business.
 
 Step semantics (what ``legacy_step=False`` would get wrong): dm_control's ``Physics.step`` calls
 ``mj_step`` only, which leaves ``data.sensordata`` describing the state the step *started* from.
@@ -41,7 +44,10 @@ full ``mj_forward`` (dm_control's disables actuation, which would make the first
 reading free fall instead of hover).
 
 Every ``reset()`` replays the scenario: the sensor noise and the disturbances restart from the
-scenario's seed (change it with an override ``seed=N``).
+scenario's seed (change it with an override ``seed=N``, or ``env.task.reseed(N)`` for the
+following resets). MuJoCo's warnings are caught while the environment steps (quadmj's handler,
+:func:`quadmj.plant.mujoco_warnings`), kept in ``env.task.mujoco_warnings``, never written to
+``MUJOCO_LOG.TXT``.
 
 Example::
 
@@ -56,7 +62,9 @@ Example::
 
 from __future__ import annotations
 
+import dataclasses
 import os
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -72,6 +80,7 @@ from dm_control.suite import base
 from dm_env import specs
 
 from quadmj.controllers import registry
+from quadmj.plant import mujoco_warnings
 from quadmj.resources import resolve_scenario_target
 from quadmj.rotations import euler_from_quat, wrap_angle
 from quadmj.scenario import Scenario, load_scenario
@@ -87,6 +96,8 @@ _DIVERGENCE_WARNINGS = (
 )
 
 __all__ = [
+    "FLAT_KEY",
+    "MAX_WARNINGS",
     "MEASUREMENT_KEYS",
     "REFERENCE_KEYS",
     "YAW_WEIGHT",
@@ -94,6 +105,7 @@ __all__ = [
     "QuadrotorTask",
     "controller_policy",
     "make_env",
+    "observation_layout",
 ]
 
 MEASUREMENT_KEYS: tuple[str, ...] = Measurement._fields
@@ -107,6 +119,22 @@ YAW_WEIGHT = 0.1
 
 _SIZES = {"t": (), "position": (3,), "specific_force": (3,), "angular_rate": (3,)}
 _SIZES["quaternion"] = (4,)
+_REF_SCALARS = ("yaw", "yaw_rate")
+
+FLAT_KEY: str = control.FLAT_OBSERVATION_KEY
+"""The one key of a flat observation (``flat_observation=True``)."""
+
+MAX_WARNINGS = 100
+"""MuJoCo warning messages kept per episode in ``env.task.mujoco_warnings`` (the first ones)."""
+
+
+def observation_layout(reference_observation: bool = False) -> OrderedDict[str, tuple[int, ...]]:
+    """Observation key -> shape, in the order of the observation (and of its flat vector)."""
+    out: OrderedDict[str, tuple[int, ...]] = OrderedDict((k, _SIZES[k]) for k in MEASUREMENT_KEYS)
+    if reference_observation:
+        for f, k in zip(Reference._fields, REFERENCE_KEYS, strict=True):
+            out[k] = () if f in _REF_SCALARS else (3,)
+    return out
 
 
 class QuadrotorPhysics(dm_mujoco.Physics):
@@ -118,22 +146,39 @@ class QuadrotorPhysics(dm_mujoco.Physics):
     """
 
     _hook: Callable[[], bool] | None = None
+    _messages: list[str] | None = None  # where MuJoCo's warnings go (the task's list)
+
+    def _keep(self, caught: list[str]) -> None:
+        sink = self._messages
+        if caught and sink is not None:
+            sink.extend(caught[: max(0, MAX_WARNINGS - len(sink))])
 
     def step(self, nstep: int = 1) -> None:
-        hook = self._hook
-        if hook is None:  # no task attached: plain quadmj stepping
-            for _ in range(nstep):
-                _mujoco.mj_step(self.model.ptr, self.data.ptr)
-                _mujoco.mj_forward(self.model.ptr, self.data.ptr)
-            return
-        for _ in range(nstep):
-            if not hook():
-                break
+        # quadmj's handler, not MuJoCo's default (which appends to MUJOCO_LOG.TXT in the working
+        # directory) nor dm_control's (absl log lines): the messages are kept on the task.
+        with mujoco_warnings() as caught:
+            hook = self._hook
+            if hook is None:  # no task attached: plain quadmj stepping
+                for _ in range(nstep):
+                    _mujoco.mj_step(self.model.ptr, self.data.ptr)
+                    _mujoco.mj_forward(self.model.ptr, self.data.ptr)
+            else:
+                for _ in range(nstep):
+                    if not hook():
+                        break
+        self._keep(caught)
+
+    def reset(self, keyframe_id: int | None = None) -> None:
+        with mujoco_warnings() as caught:
+            super().reset(keyframe_id)
+        self._keep(caught)
 
     def after_reset(self) -> None:
         # A full forward (actuation on): the sensors must see the hover command that
         # Plant.reset set, exactly as the CLI run's first measurement does.
-        _mujoco.mj_forward(self.model.ptr, self.data.ptr)
+        with mujoco_warnings() as caught:
+            _mujoco.mj_forward(self.model.ptr, self.data.ptr)
+        self._keep(caught)
 
 
 class QuadrotorTask(base.Task):
@@ -145,14 +190,28 @@ class QuadrotorTask(base.Task):
       plant: the plant whose ``MjData`` the physics wraps.
       termination: why the current episode ended (``COMPLETED`` while it runs or at its end).
       step_index: physics steps taken in the current episode.
+      seed: the seed of the sensor and disturbance streams of the episodes from the next reset on
+        (``scenario.seed`` unless :meth:`reseed` changed it).
+      mujoco_warnings: MuJoCo's warning messages of the current episode (the first
+        :data:`MAX_WARNINGS`), caught by quadmj's handler instead of MuJoCo's log file.
     """
 
-    def __init__(self, scenario: Scenario, setup: Setup, reference_observation: bool = False):
+    def __init__(
+        self,
+        scenario: Scenario,
+        setup: Setup,
+        reference_observation: bool = False,
+        flat_observation: bool = False,
+    ):
         super().__init__(random=scenario.seed)
         self.scenario = scenario
         self.setup = setup
         self.plant = setup.plant
         self.reference_observation = bool(reference_observation)
+        self.flat_observation = bool(flat_observation)
+        self.seed = scenario.seed
+        self.mujoco_warnings: list[str] = []
+        self._layout = observation_layout(self.reference_observation)
         self.n_steps = round(scenario.duration / scenario.timestep)
         self.termination = Termination.COMPLETED
         self.step_index = 0
@@ -171,14 +230,32 @@ class QuadrotorTask(base.Task):
 
     # -- episode -------------------------------------------------------------------------------
 
+    def reseed(self, seed: int | None) -> None:
+        """Draws the sensor noise and the disturbances of the following episodes from ``seed``.
+
+        Takes effect at the next ``reset()``; every reset replays the same seed until the next
+        call. ``None`` goes back to ``scenario.seed``. The streams are exactly those of a CLI run
+        of the scenario with ``--set seed=<seed>``.
+        """
+        seed = self.scenario.seed if seed is None else int(seed)
+        if seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed}")
+        if seed != self.seed:
+            self.seed = seed
+            self._fresh = False  # setup's streams were drawn from the old seed
+
     def _fresh_streams(self) -> None:
-        """New reference, disturbances and sensor layer from the scenario's seed."""
-        self._traj, self._dist, self._sens = episode_streams(self.scenario, self.plant)
+        """New reference, disturbances and sensor layer from :attr:`seed`."""
+        sc = self.scenario
+        if self.seed != sc.seed:
+            sc = dataclasses.replace(sc, seed=self.seed)
+        self._traj, self._dist, self._sens = episode_streams(sc, self.plant)
 
     def initialize_episode(self, physics: QuadrotorPhysics) -> None:
         if not self._fresh:
             self._fresh_streams()
         self._fresh = False
+        self.mujoco_warnings.clear()
         init = self.scenario.initial
         self.plant.reset(
             init.position, self.setup.initial_quaternion, init.velocity, init.angular_velocity
@@ -262,17 +339,21 @@ class QuadrotorTask(base.Task):
     def action_spec(self, physics) -> specs.BoundedArray:
         return self._action_spec
 
-    def observation_spec(self, physics) -> dict[str, specs.Array]:
-        out = {k: specs.Array(_SIZES[k], np.float64, name=k) for k in MEASUREMENT_KEYS}
-        if self.reference_observation:
-            for f, k in zip(Reference._fields, REFERENCE_KEYS, strict=True):
-                shape = () if f in ("yaw", "yaw_rate") else (3,)
-                out[k] = specs.Array(shape, np.float64, name=k)
-        return out
+    def observation_spec(self, physics) -> OrderedDict[str, specs.Array]:
+        # dm_control flattens the observation but not a spec the task defines: do it here.
+        if self.flat_observation:
+            n = sum(int(np.prod(shape)) for shape in self._layout.values())
+            return OrderedDict([(FLAT_KEY, specs.Array((n,), np.float64, name=FLAT_KEY))])
+        return OrderedDict(
+            (k, specs.Array(shape, np.float64, name=k)) for k, shape in self._layout.items()
+        )
 
-    def get_observation(self, physics) -> dict[str, np.ndarray]:
+    def get_observation(self, physics) -> OrderedDict[str, np.ndarray]:
+        # An OrderedDict: dm_control's flattening keeps its order (a dict would be sorted).
         m, ref = self._current()
-        obs = {k: np.asarray(v, dtype=np.float64) for k, v in zip(MEASUREMENT_KEYS, m, strict=True)}
+        obs = OrderedDict(
+            (k, np.asarray(v, dtype=np.float64)) for k, v in zip(MEASUREMENT_KEYS, m, strict=True)
+        )
         if self.reference_observation:
             for k, v in zip(REFERENCE_KEYS, ref, strict=True):
                 obs[k] = np.asarray(v, dtype=np.float64)
@@ -288,6 +369,8 @@ class QuadrotorTask(base.Task):
         return -(e2 + YAW_WEIGHT * wrap_angle(yaw - ref.yaw) ** 2)
 
     def get_termination(self, physics) -> float | None:
+        # The only end-of-episode test: make_env gives dm_control no time limit, because its own
+        # check runs first and would report a crash on the last step as a time limit.
         if self.termination.early:
             return 0.0
         if self.step_index >= self.n_steps:
@@ -318,7 +401,9 @@ def make_env(
         name of a bundled scenario (``"hover_yaw"``; used when no such file exists).
       overrides: ``key.path=value`` strings, as ``--set`` (only with a file).
       reference_observation: add the ``reference_*`` keys to the observation.
-      flat_observation: passed to ``control.Environment`` (one flat array).
+      flat_observation: one flat float64 array under the key ``"observations"``
+        (:data:`FLAT_KEY`): the observation's values in the order of :func:`observation_layout`,
+        the spec to match.
 
     Returns:
       The environment; ``env.task`` is the :class:`QuadrotorTask`, ``env.physics`` the
@@ -330,12 +415,13 @@ def make_env(
     scenario = _resolve(scenario_or_path, overrides)
     setup = build(scenario)
     physics = QuadrotorPhysics(wrapper.MjData(setup.plant.data))
-    task = QuadrotorTask(scenario, setup, reference_observation)
+    task = QuadrotorTask(scenario, setup, reference_observation, flat_observation)
     physics._hook = task.physics_step
+    physics._messages = task.mujoco_warnings
     return control.Environment(
         physics,
         task,
-        time_limit=scenario.duration,
+        time_limit=float("inf"),  # the task ends the episode at scenario.duration (see above)
         n_sub_steps=scenario.control_substeps,
         flat_observation=flat_observation,
         legacy_step=False,
@@ -375,13 +461,10 @@ def controller_policy(
 
     def policy(timestep) -> np.ndarray:
         obs = timestep.observation
-        if isinstance(obs, dict):
-            meas = Measurement(
-                float(obs["t"]),
-                tuple(obs["position"].tolist()),
-                tuple(obs["specific_force"].tolist()),
-                tuple(obs["angular_rate"].tolist()),
-                tuple(obs["quaternion"].tolist()),
+        if isinstance(obs, dict) and FLAT_KEY not in obs:
+            meas = Measurement._make(
+                float(obs[k]) if _SIZES[k] == () else tuple(obs[k].tolist())
+                for k in MEASUREMENT_KEYS
             )
         else:  # flat observation: take the task's copy
             meas = task.measurement
