@@ -342,12 +342,21 @@ def wait_until_drawn(
         png, rgb = viewer.frame()
 
 
-def save_png(png: bytes, path: Path, colours: int = 128) -> int:
-    """Save a screenshot quantised to a palette (UI pictures: a few dozen colours), optimised."""
+def save_png(png: bytes, path: Path) -> int:
+    """Save a screenshot as a small PNG: a 256-colour palette when that keeps every colour.
+
+    The viewer's pictures have few colours, so a palette (octree) usually costs nothing; a
+    median-cut palette would merge the rare series colours (green lines turn grey). When any
+    colour moves by more than 40 levels, the full RGB picture is kept (optimised).
+    """
     from PIL import Image
 
-    img = Image.open(io.BytesIO(png)).convert("RGB")
-    img = img.quantize(colors=colours, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    rgb = Image.open(io.BytesIO(png)).convert("RGB")
+    pal = rgb.quantize(colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+    moved = np.abs(
+        np.asarray(pal.convert("RGB"), dtype=np.int16) - np.asarray(rgb, dtype=np.int16)
+    ).max(axis=-1)
+    img = pal if int(np.count_nonzero(moved > 40)) == 0 else rgb
     path.parent.mkdir(parents=True, exist_ok=True)
     img.save(path, optimize=True)
     return path.stat().st_size

@@ -343,9 +343,11 @@ def test_expected_entities_present(written):
         "world/quadrotor/thrust",
         "world/path/actual",
         "world/path/desired",
-        "derived/velocity_error",
-        "derived/barrier_bounds",
+        "derived/position/x",
+        "derived/filter/y",
+        "derived/attitude/yaw",
         "derived/rotor_speed_limits",
+        "markers",
         *(f"world/quadrotor/{g}" for g in VEHICLE_GEOMS),
         *episode.series,
     }
@@ -472,14 +474,31 @@ def test_paths_are_line_strips(written):
     assert 100 <= len(points) <= 300  # decimated from 2000
 
 
+def _derived(path: Path, entity: str) -> np.ndarray:
+    chunks = [c for c in chunks_by_entity(path)[entity] if not c.is_static]
+    return np.concatenate(
+        [np.array(c.to_record_batch().column("Scalars:scalars").to_pylist()) for c in chunks]
+    )
+
+
 def test_derived_series(written):
     path, episode = written
-    chunks = [c for c in chunks_by_entity(path)["derived/velocity_error"] if not c.is_static]
-    values = np.array(chunks[0].to_record_batch().column("Scalars:scalars").to_pylist())
-    np.testing.assert_array_equal(values, episode["truth/velocity"] - episode["reference/velocity"])
-    chunks = [c for c in chunks_by_entity(path)["derived/barrier_bounds"] if not c.is_static]
-    bounds = chunks[0].to_record_batch().column("Scalars:scalars").to_pylist()
-    assert sorted(bounds[0]) == [-0.9, -0.9, 0.9, 0.9]
+    de = episode["truth/velocity"] - episode["reference/velocity"]
+    for i, axis in enumerate("xyz"):
+        filt = _derived(path, f"derived/filter/{axis}")
+        np.testing.assert_array_equal(
+            filt, np.column_stack([episode["controller/v"][:, i], de[:, i]])
+        )
+        pos = _derived(path, f"derived/position/{axis}")
+        np.testing.assert_array_equal(pos[:, 0], episode["truth/position"][:, i])
+        np.testing.assert_array_equal(pos[:, 1], episode["reference/position"][:, i])
+    for i, angle in enumerate(("roll", "pitch", "yaw")):
+        att = _derived(path, f"derived/attitude/{angle}")  # actual, commanded, desired
+        np.testing.assert_array_equal(att[:, 0], episode["truth/euler"][:, i])
+        np.testing.assert_array_equal(att[:, 1], episode["controller/attitude_commanded"][:, i])
+        np.testing.assert_array_equal(att[:, 2], episode["controller/attitude_desired"][:, i])
+    limits = _derived(path, "derived/rotor_speed_limits")
+    assert limits.tolist() == [[100.0, 1200.0], [100.0, 1200.0]]
     # derived/ entities are not episode series
     assert not any(k.startswith("derived/") for k in read_recording(path).series)
 
@@ -487,9 +506,11 @@ def test_derived_series(written):
 def test_series_lines_name_components(written):
     path, _ = written
     names = static_batch(path, "truth/euler").column("SeriesLines:names").to_pylist()[0]
-    assert names == ["roll (truth)", "pitch (truth)", "yaw (truth)"]
+    assert names == ["roll (truth) [rad]", "pitch (truth) [rad]", "yaw (truth) [rad]"]
     names = static_batch(path, "rotor/speed").column("SeriesLines:names").to_pylist()[0]
-    assert names == ["r1 (speed)", "r2 (speed)", "r3 (speed)", "r4 (speed)"]
+    assert names == [f"r{i} (speed) [rad/s]" for i in range(1, 5)]
+    names = static_batch(path, "disturbance/torque").column("SeriesLines:names").to_pylist()[0]
+    assert names[0] == "x (torque) [N m]"
     names = static_batch(path, "truth/quaternion").column("SeriesLines:names").to_pylist()[0]
     assert [n.split()[0] for n in names] == ["w", "x", "y", "z"]
 
@@ -505,19 +526,27 @@ def test_blueprint_is_saved_with_the_paper_views(written):
     components = blueprint_components(path)
     names = {v[0] for _, f, v in components if f == "ViewBlueprint:display_name"}
     for fragment in (
-        "fig. 3",
-        "fig. 4",
-        "fig. 5-6",
-        "fig. 7",
-        "fig. 8",
-        "Rotor speeds",
+        "x vs x_d [m] (fig. 3)",
+        "Position error e [m] (fig. 4)",
+        "filter v vs true velocity error [m/s]",
+        "roll [rad] (fig. 7)",
+        "Attitude error [rad] (fig. 8)",
+        "Rotor speeds with limits [rad/s]",
+        "Rotor thrust",
         "Lyapunov",
+        "Disturbance torque [N m]",
     ):
         assert any(fragment in n for n in names), fragment
+    containers = {v[0] for _, f, v in components if f == "ContainerBlueprint:display_name"}
+    assert {"Position", "Filter", "Attitude", "Rotors", "Limits", "Lyapunov", "Disturb."} <= (
+        containers
+    )
+    assert "Estimator" not in containers  # no estimator series in this episode
     kinds = [v[0] for _, f, v in components if f == "ViewBlueprint:class_identifier"]
     assert kinds.count("3D") == 1
     queries = {q for _, f, v in components if f == "ViewContents:query" for q in v}
-    assert {"/derived/barrier_bounds", "/derived/rotor_speed_limits", "/truth/position"} <= queries
+    assert {"/derived/filter/x", "/derived/rotor_speed_limits", "/error/position"} <= queries
+    assert "/markers" in {v[0] for _, f, v in components if f == "ViewBlueprint:space_origin"}
 
 
 def test_blueprint_only_references_existing_entities(tmp_path, model):
@@ -533,6 +562,6 @@ def test_blueprint_only_references_existing_entities(tmp_path, model):
     queries = {q for _, f, v in components if f == "ViewContents:query" for q in v}
     plain = {q for q in queries if "*" not in q and "$" not in q}
     assert plain <= entities
-    assert "/derived/barrier_bounds" not in queries
+    assert not any(q.startswith("/derived/filter") for q in queries)
     names = {v[0] for _, f, v in components if f == "ViewBlueprint:display_name"}
-    assert not any("Lyapunov" in n or "barrier" in n for n in names)
+    assert not any("Lyapunov" in n or "arrier" in n for n in names)

@@ -1,165 +1,285 @@
-"""The default Rerun blueprint stored in every recording, and the legend names and colours of the
-scalar series (what the viewer shows, not what is stored)."""
+"""The default Rerun blueprint stored in every recording: a layout designed for reviewing a run.
+
+:func:`build_blueprint` is a pure function of the run's name, its series' shapes and ``meta``
+(the resolved scenario in ``meta["scenario"]``), so a streaming writer or a live viewer builds
+the same layout before the first step. Layout (see ``docs/recording.md``):
+
+* left: the 3D view, its camera framed on the reference path and the start (from the scenario),
+  above the **Markers** text log (click a row to jump to that instant);
+* right: short tabs, one per group of the paper's figures. Views of a transient (the first 3 s,
+  paper fig. 4; the first later yaw step for attitude) sit beside the same series over the whole
+  run. Titles carry the units; legends are hidden in the transient views (their twin's legend
+  names the same lines) and sit top-right in whole-run views, over steady state only.
+
+Legend names, colours and widths of the series: :mod:`quadmj.recording.style`.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import rerun.blueprint as rrb
 
-from quadmj.recording._format import TIMELINE, _barrier_bounds, _rotor_speed_limits
+from quadmj.recording._format import TIMELINE
+from quadmj.recording.events import reference_bounds, scenario_duration, transient_window
+from quadmj.recording.review import MARKERS_ENTITY, derived_shapes
+from quadmj.recording.style import series_lines
 
-# Component colours: x/roll/r1, y/pitch/r2, z/yaw/r3, w/r4, further components.
-_PALETTE = np.array(
-    [
-        (228, 26, 28),
-        (55, 160, 60),
-        (40, 100, 220),
-        (230, 150, 0),
-        (150, 80, 190),
-        (0, 170, 170),
-        (160, 100, 40),
-        (230, 90, 170),
-    ],
-    dtype=np.float64,
+__all__ = [
+    "TAB_TITLES",
+    "blueprint_for_episode",
+    "build_blueprint",
+    "camera",
+    "series_lines",
+    "shapes_of",
+]
+
+TAB_TITLES = (
+    "Position",
+    "Filter",
+    "Attitude",
+    "Rotors",
+    "Limits",
+    "Lyapunov",
+    "Disturb.",
+    "Estimator",
 )
-_BOUND_COLOR = (120, 120, 120)
+"""Every tab a recording can have, in order (a tab appears only when its series exist)."""
+
+_VEHICLE_PAD_M = 0.35  # room around the path for the vehicle (arm 0.21 m) and its arrows
+_EYE_DIRECTION = np.array([1.0, -1.5, 0.8]) / np.linalg.norm([1.0, -1.5, 0.8])
+_EYE_DISTANCE = 2.2  # x the half-diagonal of the padded box: the whole box in view
 
 
-# --- component names and colours ------------------------------------------------------------------
-
-_QUALIFIED_ROOTS = ("truth", "reference", "measurement", "error")
-
-
-def _component_names(key: str, k: int) -> list[str]:
-    """Legend names: the component plus where it comes from, e.g. ``x (reference)``."""
-    parts = key.split("/")
-    leaf = parts[-1]
-    if k == 1:
-        return [leaf if len(parts) == 1 or parts[0] not in _QUALIFIED_ROOTS else key]
-    qualifier = parts[0] if parts[0] in _QUALIFIED_ROOTS and len(parts) > 1 else leaf
-    return [f"{c} ({qualifier})" for c in _components(key, k)]
-
-
-def _components(key: str, k: int) -> list[str]:
-    """Component names of a k-column series, guessed from its key (generic ``leaf[i]``)."""
-    leaf = key.split("/")[-1].lower()
-    root = key.split("/")[0].lower()
-    if k == 4 and "quat" in leaf:
-        return ["w", "x", "y", "z"]
-    if k == 3 and ("euler" in leaf or "attitude" in leaf):
-        return ["roll", "pitch", "yaw"]
-    if k == 3 and ("angular" in leaf or "rate" in leaf or leaf == "omega"):
-        return ["p", "q", "r"]
-    if k == 2 and ("barrier" in leaf or "tilt" in leaf):
-        return ["roll", "pitch"]
-    if root == "rotor" or "rotor" in leaf or k == 4:  # 4 columns that are not a quaternion
-        return [f"r{i + 1}" for i in range(k)]
-    if k == 3:
-        return ["x", "y", "z"]
-    return [f"{leaf}[{i}]" for i in range(k)]
-
-
-def _component_colors(key: str, k: int) -> list[tuple[int, int, int]]:
-    leaf = key.split("/")[-1]
-    root = key.split("/")[0]
-    base = _PALETTE[np.arange(k) % len(_PALETTE)]
-    if k == 4 and "quat" in leaf:  # w gets the 4th colour so x, y, z match positions
-        base = _PALETTE[[3, 0, 1, 2]]
-    if root == "reference" or "desired" in leaf:
-        base = base + (255.0 - base) * 0.5  # lighter
-    elif "command" in leaf:
-        base = base * 0.55  # darker
-    return [tuple(round(c) for c in row) for row in base]
+def shapes_of(series: Mapping[str, Any]) -> dict[str, tuple[int, ...]]:
+    """``{key: trailing shape}`` of an episode's series (what :func:`build_blueprint` needs)."""
+    return {k: tuple(np.shape(v)[1:]) for k, v in series.items()}
 
 
 def blueprint_for_episode(episode: Any) -> rrb.Blueprint:
-    """The default blueprint of a recording of ``episode`` (what :func:`write_recording` stores)."""
-    return _blueprint(episode.name, episode.series, episode.meta, len(episode.t))
+    """The default blueprint of a recording of ``episode`` (what the writer stores)."""
+    shapes = shapes_of(episode.series) if len(episode.t) else {}
+    return build_blueprint(episode.name, shapes, episode.meta)
 
 
-def _blueprint(
-    name: str, series: Mapping[str, np.ndarray], meta: Mapping[str, Any], n: int
+def camera(meta: Mapping[str, Any]) -> rrb.EyeControls3D | None:
+    """An orbit eye that frames the reference path and the start, or None (viewer default)."""
+    bounds = reference_bounds(meta)
+    if bounds is None:
+        return None
+    lo = np.asarray(bounds[0], dtype=np.float64) - _VEHICLE_PAD_M
+    hi = np.asarray(bounds[1], dtype=np.float64) + _VEHICLE_PAD_M
+    centre = 0.5 * (lo + hi)
+    radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 0.6)
+    eye = centre + _EYE_DIRECTION * _EYE_DISTANCE * radius
+    return rrb.EyeControls3D(
+        kind=rrb.Eye3DKind.Orbital,
+        position=eye.tolist(),
+        look_target=centre.tolist(),
+        eye_up=[0.0, 0.0, 1.0],
+    )
+
+
+def _window(lo: float, hi: float) -> rrb.VisibleTimeRange:
+    return rrb.VisibleTimeRange(
+        TIMELINE,
+        start=rrb.TimeRangeBoundary.absolute(seconds=lo),
+        end=rrb.TimeRangeBoundary.absolute(seconds=hi),
+    )
+
+
+def build_blueprint(
+    name: str,
+    shapes: Mapping[str, Sequence[int]],
+    meta: Mapping[str, Any],
+    *,
+    active_tab: int | None = None,
 ) -> rrb.Blueprint:
-    def have(*keys: str) -> list[str]:  # only entities that the file will contain
-        return [f"/{k}" for k in keys if k in series and n > 0]
+    """The review layout of a run with these series (``shapes``: key -> trailing shape).
 
-    def view(title: str, contents: list[str]) -> rrb.TimeSeriesView:
+    Views list only entities the file will contain: the episode's series and the ``derived/...``
+    helper plots of :func:`quadmj.recording.review.derived_shapes`. An empty ``shapes`` (an
+    empty episode) gives the 3D view alone.
+    """
+    shapes = {k: tuple(v) for k, v in shapes.items()}
+    derived = derived_shapes(shapes, meta) if shapes else {}
+    present = set(shapes) | set(derived)
+    start = transient_window(meta, "start")
+    yaw_window = transient_window(meta, "yaw")
+
+    def have(*keys: str) -> list[str]:
+        return [f"/{k}" for k in keys if k in present]
+
+    def plot(
+        title: str,
+        contents: list[str],
+        *,
+        window: tuple[float, float] | None = None,
+        legend: bool = True,
+    ) -> rrb.TimeSeriesView:
+        kwargs: dict[str, Any] = {}
+        if window is not None:
+            kwargs["time_ranges"] = [_window(*window)]
         return rrb.TimeSeriesView(
-            origin="/", contents=contents, name=title, plot_legend=rrb.PlotLegend(visible=True)
+            origin="/",
+            contents=contents,
+            name=title,
+            plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=legend),
+            **kwargs,
         )
 
-    derived_velocity = n > 0 and "truth/velocity" in series and "reference/velocity" in series
-    barrier = n > 0 and bool(_barrier_bounds(meta))
-    limits = n > 0 and _rotor_speed_limits(meta) is not None
+    def pair(title: str, contents: list[str], window: tuple[float, float] | None) -> list[Any]:
+        """The transient (no legend) beside the whole run (legend), or the whole run alone."""
+        if not contents:
+            return []
+        if window is None:
+            return [plot(title, contents)]
+        lo, hi = window
+        first = f"first {hi:g} s" if lo <= 0 else f"{lo:g}-{hi:g} s"
+        return [
+            rrb.Horizontal(
+                plot(f"{title}, {first}", contents, window=window, legend=False),
+                plot(f"{title}, whole run", contents),
+                column_shares=[1, 1],
+            )
+        ]
 
-    tabs: list[rrb.Container | rrb.View] = []
+    tabs: list[Any] = []
 
-    def tab(title: str, *views: rrb.View | None) -> None:
-        views_ = [v for v in views if v is not None]
-        if len(views_) == 1:
-            tabs.append(views_[0])
-        elif views_:
-            tabs.append(rrb.Vertical(*views_, name=title))
+    def tab(title: str, rows: list[Any]) -> None:
+        rows = [r for r in rows if r is not None]
+        if rows:
+            tabs.append(rrb.Vertical(*rows, name=title))
 
-    def maybe(title: str, contents: list[str], needs: Iterable[str]) -> rrb.View | None:
-        return view(title, contents) if any(c in contents for c in needs) else None
-
-    pos = have("truth/position", "reference/position")
+    # Position (figs. 3-4): each axis against its desired value, then the error.
+    per_axis = [
+        plot(f"{a} vs {a}_d [m] (fig. 3)", c) for a in "xyz" if (c := have(f"derived/position/{a}"))
+    ]
     tab(
-        "Position (fig. 3-4)",
-        maybe("Position vs desired (fig. 3)", pos, pos),
-        maybe("Position error (fig. 4)", have("error/position"), have("error/position")),
+        "Position",
+        [
+            rrb.Horizontal(*per_axis) if per_axis else None,
+            *pair("Position error e [m] (fig. 4)", have("error/position"), start),
+        ],
     )
-    vel = have("controller/v") + (["/derived/velocity_error"] if derived_velocity else [])
-    tab("Filter (fig. 5-6)", maybe("Filter output v vs true velocity error (fig. 5-6)", vel, vel))
-    att = have("truth/euler", "controller/attitude_desired", "controller/attitude_commanded")
-    att_err = have("controller/attitude_error")
+    # Filter (figs. 5-6): v against the true velocity error, per axis.
     tab(
-        "Attitude (fig. 7-8)",
-        maybe("Attitude vs desired and commanded (fig. 7)", att, att),
-        maybe(
-            "Attitude error and barrier (fig. 8)",
-            att_err + (["/derived/barrier_bounds"] if barrier and att_err else []),
-            att_err,
-        ),
+        "Filter",
+        [
+            row
+            for a in "xyz"
+            for row in pair(
+                f"{a}: filter v vs true velocity error [m/s]", have(f"derived/filter/{a}"), start
+            )
+        ],
     )
-    speeds = have("rotor/speed")
+    # Attitude (figs. 7-8): each angle against commanded and desired, then the error.
+    att_window = yaw_window
+    rows = [
+        row
+        for a in ("roll", "pitch", "yaw")
+        for row in pair(
+            f"{a} [rad] (fig. 7)",
+            have(f"derived/attitude/{a}") or [],
+            start if a != "yaw" else att_window,
+        )
+    ]
+    if not rows:  # no commanded/desired attitude (a baseline): the angles themselves
+        rows = pair("Attitude [rad]", have("truth/euler"), start)
+    rows += pair("Attitude error [rad] (fig. 8)", have("controller/attitude_error"), start)
+    tab("Attitude", rows)
+    # Rotors: speeds as deviation from hover (the four rotors apart), command vs force.
+    speed = have("derived/rotor_speed_deviation") or have("rotor/speed")
+    speed_title = (
+        "Rotor speed - hover speed [rad/s]"
+        if "derived/rotor_speed_deviation" in present
+        else "Rotor speed [rad/s]"
+    )
     tab(
         "Rotors",
-        maybe(
-            "Rotor speeds and limits",
-            speeds + (["/derived/rotor_speed_limits"] if limits and speeds else []),
-            speeds,
-        ),
-        maybe(
-            "Rotor thrust",
+        pair(speed_title, speed, start)
+        + pair(
+            "Rotor thrust: command (thin, dark) vs force [N]",
             have("rotor/command", "rotor/force"),
-            have("rotor/command", "rotor/force"),
+            start,
         ),
     )
-    sat = have("rotor/saturated", "controller/saturated", "controller/guard")
-    tab("Saturation", maybe("Saturation and guard", sat, sat))
-    lyap = have("controller/V_p", "controller/V_att")
-    tab("Lyapunov", maybe("Lyapunov functions", lyap, lyap))
+    # Limits: where the vehicle sits against its limits.
+    limits_rows: list[Any] = []
+    if "rotor/speed" in present:
+        limits_rows.append(
+            plot(
+                "Rotor speeds with limits [rad/s]",
+                have("rotor/speed", "derived/rotor_speed_limits"),
+            )
+        )
+    limits_rows += pair(
+        "Barrier margin 1 - |e|/kb (1 = centre, 0 = on the barrier)",
+        have("controller/barrier_margin"),
+        start,
+    )
+    limits_rows += pair(
+        "Saturated / guard (0/1)",
+        have("rotor/saturated", "controller/saturated", "controller/guard"),
+        start,
+    )
+    tab("Limits", limits_rows)
     tab(
-        "Disturbances",
-        maybe("Disturbance force", have("disturbance/force"), have("disturbance/force")),
-        maybe("Disturbance torque", have("disturbance/torque"), have("disturbance/torque")),
+        "Lyapunov",
+        pair("Lyapunov functions V_p, V_att", have("controller/V_p", "controller/V_att"), start),
     )
-    if not tabs:  # nothing standard: one plot of everything that is not 3D
-        tabs.append(view("All series", ["/**", "- /world/**"]))
+    tab(
+        "Disturb.",
+        [plot("Disturbance force [N]", c) for c in [have("disturbance/force")] if c]
+        + [plot("Disturbance torque [N m]", c) for c in [have("disturbance/torque")] if c],
+    )
+    est_rows = pair("Attitude estimate error [rad]", have("error/attitude_estimate"), start) + pair(
+        "Gyro bias: estimate vs its error [rad/s]",
+        have("estimator/gyro_bias", "error/gyro_bias_estimate"),
+        start,
+    )
+    tail = [
+        plot(title, c)
+        for title, c in (
+            ("Tilt estimate error [rad]", have("error/tilt_estimate")),
+            ("Position innovation [m]", have("estimator/innovation")),
+        )
+        if c
+    ]
+    if tail:
+        est_rows.append(rrb.Horizontal(*tail))
+    tab("Estimator", est_rows)
 
+    if not tabs and shapes:  # nothing standard: one plot of everything that is not 3D
+        tabs.append(plot("All series", ["/**", "- /world/**", f"- /{MARKERS_ENTITY}"]))
+
+    duration = scenario_duration(meta)
     spatial = rrb.Spatial3DView(
         origin="/world",
-        name=f"{name} (3D)",
+        name=f"{name} (3D)" if duration is None else f"{name} (3D, {duration:g} s)",
         line_grid=rrb.LineGrid3D(visible=True, spacing=0.5),
+        eye_controls=camera(meta),
+    )
+    left: Any = spatial
+    if shapes:
+        left = rrb.Vertical(
+            spatial,
+            rrb.TextLogView(origin=f"/{MARKERS_ENTITY}", name="Markers (click to jump)"),
+            row_shares=[3, 1],
+        )
+    if active_tab is not None and not 0 <= active_tab < len(tabs):
+        raise ValueError(f"active_tab {active_tab} out of range (0..{len(tabs) - 1})")
+    root = (
+        rrb.Horizontal(left, rrb.Tabs(*tabs, active_tab=active_tab or 0), column_shares=[2, 3])
+        if tabs
+        else left
     )
     return rrb.Blueprint(
-        rrb.Horizontal(spatial, rrb.Tabs(*tabs, active_tab=0), column_shares=[1, 1]),
-        rrb.TimePanel(timeline=TIMELINE, state="expanded"),
+        root,
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         collapse_panels=False,
     )

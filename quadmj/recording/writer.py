@@ -25,13 +25,13 @@ from quadmj.recording._format import (
     APPLICATION_ID,
     TIMELINE,
     _arrow_scalar,
-    _barrier_bounds,
     _nanoseconds,
-    _rotor_speed_limits,
     _safe_name,
     _unique,
 )
-from quadmj.recording.blueprint import _BOUND_COLOR, _blueprint, _component_colors, _component_names
+from quadmj.recording.blueprint import build_blueprint, shapes_of
+from quadmj.recording.review import ReviewWriter
+from quadmj.recording.style import series_lines
 from quadmj.recording.vehicle import _send_scene, _Vehicle
 
 
@@ -90,7 +90,9 @@ def write_recording(
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(path.name + ".partial")
     vehicle = _Vehicle.from_model(model) if model is not None else None
-    blueprint = _blueprint(episode.name, series, meta, n)
+    shapes = shapes_of(series) if n else {}
+    blueprint = build_blueprint(episode.name, shapes, meta)
+    review = ReviewWriter(episode.name, shapes, meta)
     try:
         rec.save(partial, default_blueprint=blueprint)
         rec.send_recording_name(episode.name)
@@ -98,7 +100,9 @@ def write_recording(
         if n:
             times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(t))
             _send_scalar_series(rec, times, series)
-            _send_derived(rec, t, times, series, meta)
+            review.open(rec)
+            review.add(rec, 0, t, series)
+            review.close(rec, meta)
         _send_scene(rec, t, series, vehicle)
         rec.flush()
     except BaseException:
@@ -129,12 +133,7 @@ def _send_scalar_series(
 ) -> None:
     for key, arr in series.items():
         flat = arr.reshape(arr.shape[0], -1)
-        names = _component_names(key, flat.shape[1])
-        rec.log(
-            key,
-            rr.SeriesLines(names=names, colors=_component_colors(key, flat.shape[1])),
-            static=True,
-        )
+        rec.log(key, series_lines(key, flat.shape[1]), static=True)
         rec.send_columns(key, indexes=[times], columns=_scalar_columns(flat))
 
 
@@ -143,56 +142,6 @@ def _scalar_columns(flat: np.ndarray) -> Any:
     return rr.Scalars.columns(scalars=np.ascontiguousarray(flat).reshape(-1)).partition(
         np.full(n, k, dtype=np.int64)
     )
-
-
-def _send_derived(
-    rec: rr.RecordingStream,
-    t: np.ndarray,
-    times: rr.TimeColumn,
-    series: Mapping[str, np.ndarray],
-    meta: Mapping[str, Any],
-) -> None:
-    """Helper plots that are not episode series: velocity error and constant bounds."""
-    if "truth/velocity" in series and "reference/velocity" in series:
-        err = series["truth/velocity"] - series["reference/velocity"]
-        if err.ndim == 2 and err.shape[1] == 3:
-            rec.log(
-                "derived/velocity_error",
-                rr.SeriesLines(
-                    names=["x (velocity error)", "y (velocity error)", "z (velocity error)"],
-                    colors=_component_colors("truth/velocity", 3),
-                ),
-                static=True,
-            )
-            rec.send_columns(
-                "derived/velocity_error", indexes=[times], columns=_scalar_columns(err)
-            )
-
-    ends = np.unique([t[0], t[-1]])
-    end_times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(ends))
-    bounds = _barrier_bounds(meta)
-    if bounds:
-        names = list(bounds)
-        values = np.tile(np.array([bounds[k] for k in names], dtype=np.float64), (ends.size, 1))
-        rec.log(
-            "derived/barrier_bounds",
-            rr.SeriesLines(names=names, colors=[_BOUND_COLOR] * len(names), widths=1.5),
-            static=True,
-        )
-        rec.send_columns(
-            "derived/barrier_bounds", indexes=[end_times], columns=_scalar_columns(values)
-        )
-    limits = _rotor_speed_limits(meta)
-    if limits is not None:
-        values = np.tile(np.array(limits, dtype=np.float64), (ends.size, 1))
-        rec.log(
-            "derived/rotor_speed_limits",
-            rr.SeriesLines(names=["w_min", "w_max"], colors=[_BOUND_COLOR] * 2, widths=1.5),
-            static=True,
-        )
-        rec.send_columns(
-            "derived/rotor_speed_limits", indexes=[end_times], columns=_scalar_columns(values)
-        )
 
 
 # --- properties -----------------------------------------------------------------------------------

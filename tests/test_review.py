@@ -1,0 +1,230 @@
+"""The review layer of a recording: markers, helper plots fed in chunks, and the blueprint."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun.blueprint as rrb
+from rerun.chunk import RrdReader
+
+from quadmj.episode import Episode
+from quadmj.recording import read_recording, write_recording
+from quadmj.recording.blueprint import TAB_TITLES, build_blueprint, camera, shapes_of
+from quadmj.recording.events import reference_bounds, scenario_events, transient_window
+from quadmj.recording.review import MARKERS_ENTITY, ReviewWriter
+from quadmj.recording.style import _component_names
+
+DT = 1e-3
+
+
+def paper_meta(duration: float = 40.0, **extra) -> dict:
+    return {
+        "scenario": {
+            "name": "demo",
+            "duration": duration,
+            "reference": {"type": "paper", "origin": [0.0, 0.0, 3.0]},
+            "initial": {"position": [0.0, 0.0, 3.0]},
+            "disturbances": {
+                "force": [{"type": "step", "value": [1.0, 0.0, 0.0], "time": 5.0, "end": 8.0}],
+                "torque": [
+                    {"type": "gust", "amplitude": [0, 0, 0.05], "frequency": 1, "start": 12}
+                ],
+            },
+        },
+        "barrier_widths": {"roll": 0.9, "pitch": 0.9},
+        "rotor_speed_limits": [0.0, 1000.0],
+        "hover_force_n": 2.0,
+        "termination": {"reason": "completed", "message": "completed the scenario"},
+        **extra,
+    }
+
+
+def demo_episode(n: int = 40_000, meta: dict | None = None) -> Episode:
+    t = np.arange(n) * DT
+    rng = np.random.default_rng(1)
+    sat = np.zeros(n)
+    sat[100:250] = 1.0  # first interval 0.100-0.249 s
+    sat[3000:3010] = 1.0
+    margin = np.ones((n, 2))
+    margin[1234, 1] = 0.42  # the minimum: pitch at 1.234 s
+    err = 1e-4 * rng.standard_normal((n, 3))
+    err[777, 1] = -0.0127  # the peak: y at 0.777 s
+    speed = np.full((n, 4), 400.0) + rng.standard_normal((n, 4))
+    k = 1.25e-5
+    series = {
+        "truth/position": rng.standard_normal((n, 3)),
+        "reference/position": rng.standard_normal((n, 3)),
+        "error/position": err,
+        "rotor/speed": speed,
+        "rotor/force": k * speed**2,
+        "rotor/saturated": sat,
+        "controller/barrier_margin": margin,
+        "controller/guard": np.zeros(n),
+    }
+    return Episode("demo", t, series, paper_meta() if meta is None else meta)
+
+
+def markers_in(path: Path) -> list[tuple[float, str, str]]:
+    rows = []
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path.lstrip("/") != MARKERS_ENTITY or chunk.is_static:
+            continue
+        b = chunk.to_record_batch()
+        ns = b.column("sim_time").cast("int64").to_pylist()
+        texts = b.column("TextLog:text").to_pylist()
+        levels = b.column("TextLog:level").to_pylist()
+        rows += [(s / 1e9, t[0], lv[0]) for s, t, lv in zip(ns, texts, levels, strict=True)]
+    return sorted(rows)
+
+
+def test_markers_are_in_the_file_at_their_instants(tmp_path):
+    episode = demo_episode()
+    path = tmp_path / "demo.rrd"
+    write_recording(path, episode)
+    rows = markers_in(path)
+    at = {text: (t, level) for t, text, level in rows}
+
+    def find(fragment: str) -> tuple[float, str]:
+        hits = [v for k, v in at.items() if fragment in k]
+        assert len(hits) == 1, (fragment, list(at))
+        return hits[0]
+
+    assert find("reference: paper starts") == (0.0, "INFO")
+    assert find("yaw step to 0.7854 rad")[0] == pytest.approx(20.0)
+    assert find("yaw step to 0 rad")[0] == pytest.approx(30.0)
+    assert find("disturbance force: step [1, 0, 0] N")[0] == pytest.approx(5.0)
+    assert find("disturbance force: step ends")[0] == pytest.approx(8.0)
+    assert find("disturbance torque: gust")[0] == pytest.approx(12.0)
+    t, level = find("rotors saturate (first of 2 intervals, 0.16 s in all)")
+    assert (t, level) == (pytest.approx(0.1), "WARN")
+    assert find("rotors leave saturation")[0] == pytest.approx(0.25)
+    assert find("barrier margin minimum 0.420 (pitch)")[0] == pytest.approx(1.234)
+    assert find("peak position error y=-0.0127 m")[0] == pytest.approx(0.777)
+    assert not any("early stop" in k for k in at)
+    assert not any("guard" in k for k in at)  # it never acted
+    # the markers are not episode series, and the series are untouched
+    back = read_recording(path)
+    assert MARKERS_ENTITY not in back.series
+    for key, arr in episode.series.items():
+        np.testing.assert_array_equal(back[key], arr)
+
+
+def test_early_stop_is_marked_at_the_last_row(tmp_path):
+    meta = paper_meta()
+    meta["termination"] = {"reason": "fly_away", "message": "left the 50 m box"}
+    episode = demo_episode(2500, meta)
+    path = tmp_path / "stop.rrd"
+    write_recording(path, episode)
+    rows = markers_in(path)
+    stop = [r for r in rows if "early stop" in r[1]]
+    assert stop == [(pytest.approx(2.499), "early stop (fly_away): left the 50 m box", "ERROR")]
+    # events after the stop (yaw steps at 20 s and 30 s) are not marked
+    assert not any("yaw step" in r[1] for r in rows)
+
+
+def test_chunked_review_gives_the_same_markers_as_one_call():
+    episode = demo_episode(6000)
+    shapes = shapes_of(episode.series)
+    whole = ReviewWriter("demo", shapes, episode.meta)
+    chunked = ReviewWriter("demo", shapes, episode.meta)
+
+    class Sink:  # no recording needed to compare the events
+        def send_columns(self, *args, **kwargs):
+            pass
+
+    sink = Sink()
+    whole.add(sink, 0, episode.t, episode.series)  # type: ignore[arg-type]
+    for start in range(0, 6000, 97):  # chunk edges inside the saturation intervals
+        stop = min(start + 97, 6000)
+        part = {k: v[start:stop] for k, v in episode.series.items()}
+        chunked.add(sink, start, episode.t[start:stop], part)  # type: ignore[arg-type]
+    assert chunked.events() == whole.events()
+    assert sum("saturate" in e.text for e in whole.events()) == 1
+
+
+def test_scenario_events_and_windows():
+    meta = paper_meta()
+    kinds = [(e.t, e.kind) for e in scenario_events(meta)]
+    assert (20.0, "yaw_step") in kinds and (5.0, "disturbance") in kinds
+    assert transient_window(meta) == (0.0, 3.0)
+    assert transient_window(meta, "yaw") == (19.5, 22.5)
+    assert transient_window(paper_meta(duration=2.0)) is None  # no shorter than the run
+    assert scenario_events({}) == [] and transient_window({}) == (0.0, 3.0)
+
+
+def test_camera_frames_the_reference_path_and_the_start():
+    meta = paper_meta()
+    lo, hi = reference_bounds(meta)
+    np.testing.assert_allclose(lo, [0.0, 0.0, 3.0 - (1 - np.exp(-4.0))], atol=1e-9)
+    np.testing.assert_allclose(hi, [0.0, 0.0, 3.0])
+    eye = camera(meta)
+    assert eye is not None
+    assert camera({}) is None
+
+
+def _titles(bp: rrb.Blueprint) -> list[str]:
+    (tabs,) = [c for c in bp.root_container.contents if isinstance(c, rrb.Tabs)]
+    return [str(c.name) for c in tabs.contents]
+
+
+def test_tabs_are_short_and_the_estimator_tab_appears_with_its_series():
+    base = {
+        "truth/position": (3,),
+        "reference/position": (3,),
+        "error/position": (3,),
+        "truth/euler": (3,),
+        "rotor/speed": (4,),
+        "rotor/force": (4,),
+    }
+    titles = _titles(build_blueprint("demo", base, paper_meta()))
+    assert "Estimator" not in titles
+    assert all(len(t) <= 10 for t in titles) and set(titles) <= set(TAB_TITLES)
+    est = base | {
+        "estimator/euler": (3,),
+        "estimator/gyro_bias": (3,),
+        "estimator/innovation": (3,),
+        "error/attitude_estimate": (3,),
+        "error/tilt_estimate": (),
+        "error/gyro_bias_estimate": (3,),
+    }
+    titles = _titles(build_blueprint("demo", est, paper_meta(), active_tab=2))
+    assert titles[-1] == "Estimator"
+    with pytest.raises(ValueError, match="active_tab"):
+        build_blueprint("demo", est, paper_meta(), active_tab=len(titles))
+
+
+def test_a_synthetic_estimator_episode_is_written_with_its_tab(tmp_path):
+    n = 500
+    rng = np.random.default_rng(3)
+    series = {
+        "truth/position": rng.standard_normal((n, 3)),
+        "estimator/euler": rng.standard_normal((n, 3)),
+        "estimator/gyro_bias": rng.standard_normal((n, 3)),
+        "error/attitude_estimate": rng.standard_normal((n, 3)),
+        "error/tilt_estimate": rng.standard_normal(n),
+    }
+    path = tmp_path / "est.rrd"
+    write_recording(path, Episode("est", np.arange(n) * DT, series, paper_meta(0.5)))
+    (store,) = RrdReader(path).blueprints()
+    names = set()
+    for chunk in RrdReader(path).stream(store=store):
+        b = chunk.to_record_batch()
+        for field in ("ContainerBlueprint:display_name", "ViewBlueprint:display_name"):
+            if field in b.schema.names:
+                names |= {v[0] for v in b.column(field).to_pylist() if v}
+    assert "Estimator" in names
+    assert "Attitude estimate error [rad]" in names
+    assert "Tilt estimate error [rad]" in names
+    back = read_recording(path)
+    for key, arr in series.items():
+        np.testing.assert_array_equal(back[key], arr)
+
+
+def test_series_names_carry_units():
+    assert _component_names("error/attitude_estimate", 3)[0] == "roll (error) [rad]"
+    assert _component_names("estimator/gyro_bias", 3)[2] == "r (estimator) [rad/s]"
+    assert _component_names("controller/v", 3)[0] == "x (v) [m/s]"
+    assert _component_names("rotor/saturated", 1) == ["rotor/saturated (0/1)"]
+    assert _component_names("controller/V_p", 1) == ["V_p"]
