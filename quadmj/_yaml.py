@@ -51,6 +51,7 @@ __all__ = [
     "FileProblem",
     "parse_yaml",
     "read_regular_file",
+    "regular_file_problem",
 ]
 
 MAX_BYTES = 1 << 20
@@ -225,7 +226,7 @@ def _kind(mode: int) -> str | None:
     if stat.S_ISREG(mode):
         return None
     if stat.S_ISDIR(mode):
-        return "is a directory, not a scenario file"
+        return "is a directory, not a file"
     if stat.S_ISFIFO(mode):
         return "is a FIFO (named pipe), not a regular file"
     if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
@@ -233,6 +234,15 @@ def _kind(mode: int) -> str | None:
     if stat.S_ISSOCK(mode):
         return "is a socket, not a regular file"
     return "is not a regular file"
+
+
+def regular_file_problem(path: str | Path) -> str | None:
+    """Why ``path`` is not an existing regular file (None when it is one); never blocks."""
+    path = os.fspath(path)
+    try:
+        return _kind(os.stat(path).st_mode)
+    except OSError as err:
+        return _os_reason(err, path)
 
 
 def read_regular_file(path: str | Path, limit: int = MAX_BYTES) -> str:

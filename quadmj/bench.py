@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from quadmj import __version__
+from quadmj import __version__, _cli
 from quadmj.errors import ConfigError
 
 
@@ -722,9 +722,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--version", action="version", version=f"quadmj {__version__}")
+    _cli.add_debug_flag(p)
     return p
 
 
+@_cli.command("quadmj.bench")
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     raw = list(sys.argv[1:] if argv is None else argv)

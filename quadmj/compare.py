@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from quadmj import __version__
+from quadmj import __version__, _cli
 
 __all__ = ["CompareError", "RunMetrics", "compare_runs", "is_informational", "load", "main"]
 
@@ -353,7 +353,8 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m quadmj.compare",
         description="Compare run metrics (.metrics.json, .rrd, or directories of them) "
-        "against a baseline. Exit 0: within tolerance, 1: regression, 2: bad input.",
+        "against a baseline. Exit 0: within tolerance, 1: regression, 2: bad input, "
+        "3: environment or internal failure.",
     )
     p.add_argument("baseline", type=Path, help="baseline .metrics.json / .rrd / directory")
     p.add_argument("new", type=Path, help="new .metrics.json / .rrd / directory")
@@ -367,11 +368,14 @@ def _parser() -> argparse.ArgumentParser:
         help="compare only these metrics (fnmatch patterns allowed, e.g. 'position_error_*')",
     )
     p.add_argument("--version", action="version", version=f"quadmj {__version__}")
+    _cli.add_debug_flag(p)
     return p
 
 
+@_cli.command("quadmj.compare")
 def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point; returns the exit status (0 OK, 1 regression, 2 bad input)."""
+    """Command-line entry point; returns the exit status (0 OK, 1 regression, 2 bad input, 3
+    environment or internal failure; see :mod:`quadmj._cli`)."""
     parser = _parser()
     try:
         args = parser.parse_args(argv)

@@ -1,4 +1,7 @@
-"""Errors that quadmj reports to the user as one line, with exit code 2."""
+"""Errors that quadmj reports to the user as one line: bad input (exit 2) and interruption.
+
+The exit codes and the mapping of every other exception are in :mod:`quadmj._cli`.
+"""
 
 from __future__ import annotations
 
@@ -35,3 +38,22 @@ class ConfigError(ValueError):
 
 class InitialStateError(ValueError):
     """The initial state violates a controller's precondition (e.g. outside a barrier)."""
+
+
+class Interrupted(Exception):
+    """A run stopped by a signal, raised once its temporaries are cleaned up.
+
+    The command-line mains exit with :attr:`exit_code` (128 + signal number: 130 for SIGINT,
+    143 for SIGTERM) and print ``str(exc)`` as their one line.
+    """
+
+    def __init__(self, signum: int, message: str | None = None):
+        import signal
+
+        self.signum = int(signum)
+        self.exit_code = 128 + self.signum
+        try:
+            name = signal.Signals(self.signum).name
+        except ValueError:
+            name = f"signal {self.signum}"
+        super().__init__(message or f"interrupted by {name}")

@@ -127,8 +127,20 @@ def _sync_derived(spec: mujoco.MjSpec, actuator_gain: float = 1.0) -> None:
 
 
 def load_spec(path: str | Path = DEFAULT_SCENE) -> mujoco.MjSpec:
-    """Parses an MJCF file into a spec (nothing compiled yet)."""
-    return mujoco.MjSpec.from_file(str(path))
+    """Parses an MJCF file into a spec (nothing compiled yet).
+
+    MuJoCo's warnings while parsing (e.g. for a file without an extension) are caught, so that
+    no ``MUJOCO_LOG.TXT`` appears in the working directory.
+
+    Raises:
+      ModelError: the file cannot be parsed as MJCF; the message is MuJoCo's, on one line.
+    """
+    with mujoco_warnings() as warnings:
+        try:
+            return mujoco.MjSpec.from_file(str(path))
+        except ValueError as exc:
+            detail = " ".join([str(exc), *warnings]).split()
+            raise ModelError(f"not a valid MJCF model: {' '.join(detail)}") from exc
 
 
 def apply_overrides(spec: mujoco.MjSpec, cfg: PlantOverrides, timestep: float) -> None:

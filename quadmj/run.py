@@ -6,9 +6,15 @@ recording) and ``<out>/<name>.metrics.json``, prints a summary table, and exits 
 * 0: every threshold met and the run completed;
 * 1: a threshold failed or the run ended early (diverged, flew away, touched the ground,
   crossed a barrier): its recording and metrics are still written;
-* 2: bad input or usage (one line on stderr naming the file, the key and the problem).
+* 2: bad input or usage (one line on stderr naming the file, the key and the problem); found
+  before any physics runs: the scenario, ``--set``, the model file, ``--out``, names, memory, disk;
+* 3: an environment or internal failure: an I/O error while writing, a packaging problem, an
+  exception raised inside a controller or trajectory (one line; ``--debug`` for the traceback);
+* 130 / 143: interrupted by SIGINT / SIGTERM.
 
-With a directory, the exit code is the worst of its scenarios.
+With a directory every scenario is loaded and checked first: two scenarios with the same
+``name:`` refuse the batch (exit 2) before anything runs. Then every scenario runs, even after
+another one failed, each failure is reported on its own line, and the exit code is the worst.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from quadmj import __version__
+from quadmj import __version__, _cli
 from quadmj.errors import ConfigError, InitialStateError
 
 
@@ -63,28 +69,51 @@ def _scenario_files(target: Path) -> list[Path]:
 
     target = resolve_scenario_target(target)  # a path, else a bundled scenario by name
     if target.is_dir():
-        files = sorted(p for p in target.iterdir() if p.suffix in (".yaml", ".yml"))
+        files = sorted(
+            p for p in target.iterdir() if p.suffix in (".yaml", ".yml") and not p.is_dir()
+        )
         if not files:
             raise ConfigError("", "no *.yaml scenarios in this directory", str(target))
         return files
     return [target]
 
 
+def _input_error(exc: BaseException, source: str, overrides: Sequence[str]) -> BaseException:
+    """A bad-input error found while building a run, with the right source (file or --set)."""
+    from quadmj.plant import ModelError
+    from quadmj.scenario import error_source
+
+    if isinstance(exc, InitialStateError):
+        # the initial state is judged with the controller's gains against the reference
+        causes = ("initial", "controller.gains", "controller.name", "reference")
+        return ConfigError("initial", str(exc), error_source(causes, source, overrides))
+    if isinstance(exc, ModelError):
+        return ConfigError("plant", str(exc), error_source(["plant"], source, overrides))
+    if isinstance(exc, ConfigError) and not exc.source:
+        keys = [exc.key, *getattr(exc, "related", ())]
+        return exc.with_source(error_source(keys, source, overrides))
+    return exc
+
+
 def run_one(path: Path, overrides: Sequence[str], out: Path | None, progress: bool | None):
     """Loads, runs, records and writes one scenario; returns its Result (raises on bad input)."""
     from quadmj.scenario import load_scenario
-    from quadmj.simulate import run
 
     scenario = load_scenario(path, overrides)
-    try:
-        result = run(scenario, progress=progress)
-    except InitialStateError as exc:
-        raise ConfigError("initial", str(exc), path.name) from exc
-    except ConfigError as exc:
-        raise exc.with_source(path.name) from exc
+    result = _simulate(scenario, path.name, overrides, progress)
     if out is not None:
         write_outputs(result, out)
     return result
+
+
+def _simulate(scenario, source: str, overrides: Sequence[str], progress: bool | None):
+    from quadmj.plant import ModelError
+    from quadmj.simulate import run
+
+    try:
+        return run(scenario, progress=progress)
+    except (InitialStateError, ConfigError, ModelError) as exc:
+        raise _input_error(exc, source, overrides) from exc
 
 
 def write_outputs(result, out: Path) -> tuple[Path, Path]:
@@ -104,6 +133,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m quadmj.run",
         description="Run quadmj scenarios: simulate, record (.rrd), score against thresholds.",
+        epilog="exit codes: 0 pass, 1 threshold failed or stopped early, 2 bad input or usage, "
+        "3 environment or internal failure, 130/143 interrupted",
     )
     p.add_argument(
         "target",
@@ -134,40 +165,114 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-progress", dest="progress", action="store_false", help="never show the progress bar"
     )
     p.add_argument("--version", action="version", version=f"quadmj {__version__}")
+    _cli.add_debug_flag(p)
     return p
 
 
+class _Batch:
+    """The outcome of each scenario file: its exit code, worst first when summarised."""
+
+    def __init__(self, debug: bool):
+        self.debug = debug
+        self.codes: dict[str, int] = {}
+
+    def fail(self, name: str, exc: BaseException, context: str = "") -> None:
+        if isinstance(exc, KeyboardInterrupt) or isinstance(getattr(exc, "exit_code", None), int):
+            raise exc  # an interruption stops the batch (and is reported once, by the main)
+        self.codes[name] = _cli.report(exc, debug=self.debug, context=context)
+
+    def done(self, name: str, code: int) -> None:
+        self.codes[name] = code
+
+    @property
+    def worst(self) -> int:
+        return max(self.codes.values(), default=0)
+
+
+def _duplicate_names(loaded: Sequence[tuple[Path, object]]) -> list[str]:
+    by_name: dict[str, list[str]] = {}
+    for path, sc in loaded:
+        by_name.setdefault(sc.name, []).append(path.name)  # type: ignore[attr-defined]
+    return [
+        f"error: {', '.join(files)}: name: expected unique scenario names in a batch, got "
+        f"{name!r} {len(files)} times (each run writes {name}.rrd and {name}.metrics.json)"
+        for name, files in by_name.items()
+        if len(files) > 1
+    ]
+
+
+@_cli.command("")
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse exits 2 on usage errors, 0 on --help
         return int(exc.code or 0)
-    from quadmj.plant import ModelError
+    from quadmj import preflight
+    from quadmj.scenario import error_source, load_scenario
 
-    try:
-        files = _scenario_files(args.target)
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    results = []
-    worst = 0
+    batch = _Batch(debug=args.debug or _cli.debug_requested([]))
+    files = _scenario_files(args.target)
     out = None if args.no_record else args.out
+    overrides = args.overrides
+
+    # 1. Load every scenario (a bad one is reported and skipped).
+    loaded = []
     for path in files:
         try:
-            result = run_one(path, args.overrides, out, args.progress)
-        except ConfigError as exc:
-            print(f"error: {exc.with_source(path.name)}", file=sys.stderr)
-            worst = 2
+            loaded.append((path, load_scenario(path, overrides)))
+        except Exception as exc:
+            batch.fail(path.name, exc)
+    duplicates = _duplicate_names(loaded)
+    if duplicates:
+        print("\n".join(duplicates), file=sys.stderr)
+        return _cli.EXIT_USAGE
+
+    # 2. Pre-flight: nothing runs before the outputs, the models and the resources are known good.
+    if out is not None and loaded:
+        preflight.check_output_dir(out)
+    ready = []
+    models_ok: set[Path] = set()
+    for path, sc in loaded:
+        try:
+            if out is not None:
+                preflight.check_output_names(
+                    out, sc.name, error_source(["name"], path.name, overrides)
+                )
+            if sc.plant.model not in models_ok:
+                model_source = error_source(["plant.model"], path.name, overrides)
+                preflight.check_model(sc.plant.model, model_source)
+                models_ok.add(sc.plant.model)
+            duration_source = error_source(["duration", "timestep"], path.name, overrides)
+            preflight.check_resources([sc], [duration_source], out, in_memory=True)
+            ready.append((path, sc))
+        except Exception as exc:
+            batch.fail(path.name, exc)
+    if len(ready) > 1 and out is not None:
+        preflight.check_resources(
+            [sc for _, sc in ready], [p.name for p, _ in ready], out, in_memory=False
+        )
+
+    # 3. Run every scenario; one failure (bad input found late, a controller that raises, a
+    # failed write) is reported and the batch goes on.
+    results = []
+    for path, sc in ready:
+        try:
+            result = _simulate(sc, path.name, overrides, args.progress)
+        except Exception as exc:
+            batch.fail(path.name, exc, context=path.name)
             continue
-        except ModelError as exc:
-            print(f"error: {path.name}: plant.model: {exc}", file=sys.stderr)
-            worst = 2
-            continue
+        if out is not None:
+            try:
+                write_outputs(result, out)
+            except Exception as exc:  # OSError: full disk, permissions, ...
+                batch.fail(path.name, exc, context=f"{path.name}: writing to --out {out}")
+                continue
         results.append(result)
-        worst = max(worst, result.exit_code)
+        batch.done(path.name, result.exit_code)
         if result.termination.early:
             print(f"{path.name}: stopped early: {result.message}", file=sys.stderr)
+
     if results:
         if args.json:
             docs = [r.to_json() for r in results]
@@ -176,7 +281,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(summary_table(results))
             if out is not None:
                 print(f"\nwrote {len(results)} recording(s) and metrics to {out}/")
-    return worst
+    if len(files) > 1:
+        failed = [f"{name} ({code})" for name, code in batch.codes.items() if code >= 2]
+        skipped = len(files) - len(batch.codes)
+        if (failed or skipped) and not args.json:
+            print(
+                f"{len(results)} of {len(files)} scenarios ran; not run: "
+                + ", ".join(failed + ([f"{skipped} more"] if skipped else [])),
+            )
+    return batch.worst
 
 
 if __name__ == "__main__":

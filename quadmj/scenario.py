@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from quadmj._yaml import FileProblem, parse_yaml, read_regular_file
+from quadmj._yaml import FileProblem, parse_yaml, read_regular_file, regular_file_problem
 from quadmj.errors import ConfigError
 from quadmj.resources import default_scene
 from quadmj.types import Vec3
@@ -51,8 +51,10 @@ __all__ = [
     "SensorConfig",
     "SensorsConfig",
     "TerminationConfig",
+    "error_source",
     "load_scenario",
     "load_scenario_dict",
+    "override_keys",
     "parse_yaml",
 ]
 
@@ -374,6 +376,34 @@ def _yaml_error(err: yaml.YAMLError, source: str) -> ConfigError:
 
 def _matches(key: str, paths: Iterable[str]) -> bool:
     return any(key == p or key.startswith((p + ".", p + "[")) for p in paths)
+
+
+def override_keys(overrides: Sequence[str]) -> list[str]:
+    """The dotted key paths that ``key.path=value`` overrides set (malformed items skipped)."""
+    if isinstance(overrides, str):
+        overrides = (overrides,)
+    keys = []
+    for item in overrides:
+        if isinstance(item, str) and "=" in item:
+            parts = [p.strip() for p in item.partition("=")[0].split(".")]
+            if all(parts):
+                keys.append(".".join(parts))
+    return keys
+
+
+def error_source(keys: Iterable[str], source: str, overrides: Sequence[str]) -> str:
+    """Which source to name for a problem found after loading (e.g. while building the run).
+
+    Returns:
+      :data:`OVERRIDE_SOURCE` when an override set one of ``keys``, a key inside one of them, or
+      a section that holds one of them; else ``source``.
+    """
+    keys = list(keys)
+    set_keys = override_keys(overrides)
+    hit = _matches
+    if any(hit(k, set_keys) or any(hit(p, [k]) for p in set_keys) for k in keys):
+        return OVERRIDE_SOURCE
+    return source
 
 
 def _finish(err: ConfigError, source: str, overridden: Sequence[str]) -> ConfigError:
@@ -791,8 +821,13 @@ def _plant(section: dict[str, Any], base_dir: Path) -> PlantConfig:
     else:
         rel = Path(_string(model_raw, "plant.model", nonempty=True)).expanduser()
         model = (rel if rel.is_absolute() else base_dir / rel).resolve()
-        if not model.is_file():
+        problem = regular_file_problem(model)
+        if problem == "file not found":
             raise ConfigError("plant.model", f"model file not found: {model}")
+        if problem:
+            raise ConfigError(
+                "plant.model", f"expected a regular model file, got {model}: {problem}"
+            )
 
     inertia_raw = _get(section, PlantConfig, "inertia_scale")
     if _is_number(inertia_raw) and 0 < inertia_raw <= SCALE_MAX:

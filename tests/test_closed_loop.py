@@ -217,7 +217,7 @@ def test_cli_end_to_end_hover_yaw(tmp_path):
         ),
         (
             ["{s}/roll_0p2.yaml", "--set", "initial.attitude=[1.2, 0, 0]"],
-            "roll_0p2.yaml: initial: initial roll error",
+            "--set: initial: initial roll error",
         ),
         (["{s}/hover_yaw.yaml", "--set", "controller.name=pid"], "unknown controller 'pid'"),
     ],

@@ -126,7 +126,7 @@ def test_odd_files_each_get_their_own_message(tmp_path: Path) -> None:
     assert load_error(tmp_path / "dangling.yaml") == "dangling.yaml: broken symlink"
     assert load_error(tmp_path / "missing.yaml") == "missing.yaml: file not found"
     (tmp_path / "dir.yaml").mkdir()
-    assert load_error(tmp_path / "dir.yaml") == "dir.yaml: is a directory, not a scenario file"
+    assert load_error(tmp_path / "dir.yaml") == "dir.yaml: is a directory, not a file"
     if Path("/dev/null").exists():
         assert load_error(Path("/dev/null")) == "null: is a device, not a regular file"
     (tmp_path / "latin1.yaml").write_bytes(b"name: caf\xe9\n")

@@ -1,0 +1,284 @@
+"""Pre-flight checks: everything about a run that can be known wrong before any physics.
+
+The command line runs these after loading the scenarios and before simulating any of them, so
+that a run never spends minutes simulating only to find that it cannot write its results:
+
+* :func:`check_output_dir`: ``--out`` can be created and written (a temporary file is created
+  and removed there).
+* :func:`check_output_names`: ``<name>.metrics.json`` and ``<name>.rrd`` are valid file names on
+  that file system (no ``/`` or NUL, at most ``NAME_MAX`` bytes with room for a temporary name).
+* :func:`check_model`: ``plant.model`` is a regular, well-formed XML file whose root is
+  ``<mujoco>`` and which compiles into a quadmj quadrotor (the body, sites, actuators, numerics
+  and sensors the plant needs). MuJoCo's warnings are captured, so no ``MUJOCO_LOG.TXT``.
+* :func:`estimate` / :func:`check_resources`: the memory an in-memory episode needs and the disk
+  the recording needs, against what the machine has.
+
+Each failure is a :class:`~quadmj.errors.ConfigError`, one line naming the file (or ``--out``),
+the key and the problem; the command line exits 2.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import shutil
+import stat
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from quadmj.errors import ConfigError
+
+__all__ = [
+    "OUTPUT_SUFFIXES",
+    "TEMP_NAME_ALLOWANCE",
+    "Estimate",
+    "check_model",
+    "check_output_dir",
+    "check_output_names",
+    "check_resources",
+    "estimate",
+    "memory_available",
+]
+
+OUTPUT_SUFFIXES: tuple[str, ...] = (".metrics.json", ".rrd")
+"""The files one run writes: ``<name><suffix>`` in ``--out``."""
+
+TEMP_NAME_ALLOWANCE = 32
+"""Bytes a temporary name may add to an output name while it is written (atomic rename)."""
+
+MEMORY_FACTOR = 2.5
+"""In-memory episode bytes per recorded row, in units of the row buffer's ``8 * width`` bytes.
+
+The run loop fills one float64 row of ``width`` columns per step and the episode then derives its
+series from them (Euler angles, errors, rotor speeds ...): 1512 B per row for the 704-B rows of the
+shipped controllers (2.15x), measured with ``len(ep)`` and ``nbytes`` of every series."""
+
+RRD_FACTOR = 2.0
+"""``.rrd`` bytes per recorded row, in units of ``8 * width`` (measured 0.97x-1.74x on the
+shipped scenarios from the size difference of a 2-s and a 6-s recording)."""
+
+RRD_FIXED_BYTES = 1 << 20
+"""``.rrd`` bytes independent of the duration (blueprint, meshes, static data: 0.4-0.6 MB)."""
+
+
+def _os_problem(err: OSError) -> str:
+    return err.strerror or str(err)
+
+
+def check_output_dir(out: Path) -> None:
+    """Creates ``out`` if needed and proves it writable by creating a temporary file in it.
+
+    Raises:
+      ConfigError: (source ``--out``) it cannot be created, is not a directory, or is not
+        writable.
+    """
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise ConfigError("", f"{out}: exists and is not a directory", "--out") from None
+    except NotADirectoryError:
+        raise ConfigError(
+            "", f"{out}: cannot create it: a parent is a file, not a directory", "--out"
+        ) from None
+    except OSError as err:
+        raise ConfigError("", f"{out}: cannot create it: {_os_problem(err)}", "--out") from None
+    try:
+        fd, name = tempfile.mkstemp(prefix=".quadmj-preflight-", dir=out)
+    except OSError as err:
+        raise ConfigError("", f"{out}: not writable: {_os_problem(err)}", "--out") from None
+    os.close(fd)
+    os.unlink(name)
+
+
+def _name_max(out: Path) -> int:
+    try:
+        return int(os.pathconf(out, "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        return 255  # POSIX file systems without pathconf support: the common limit
+
+
+def check_output_names(out: Path, name: str, source: str, key: str = "name") -> None:
+    """Checks that the output files of scenario ``name`` are valid file names in ``out``.
+
+    Raises:
+      ConfigError: at ``key`` of ``source``, the name holds ``/`` or NUL, or a file name would be
+        longer than the file system's ``NAME_MAX`` (less :data:`TEMP_NAME_ALLOWANCE`).
+    """
+    if not name or "/" in name or "\0" in name or name in (".", ".."):
+        raise ConfigError(key, f"expected a file name without '/' or NUL, got {name!r}", source)
+    limit = _name_max(out) - TEMP_NAME_ALLOWANCE
+    for suffix in OUTPUT_SUFFIXES:
+        size = len(os.fsencode(name + suffix))
+        if size > limit:
+            raise ConfigError(
+                key,
+                f"expected a name whose output file names fit in {limit} bytes (NAME_MAX "
+                f"{limit + TEMP_NAME_ALLOWANCE} less {TEMP_NAME_ALLOWANCE} for a temporary "
+                f"name), got {size} bytes for '{name[:20]}...{suffix}'",
+                source,
+            )
+
+
+def check_model(path: Path, source: str, key: str = "plant.model") -> None:
+    """Checks that ``path`` is a regular MJCF file that compiles into a quadmj quadrotor.
+
+    The XML is parsed by Python first (cheap, and it names the line of a syntax error); MuJoCo
+    then compiles it with its warnings captured (no ``MUJOCO_LOG.TXT``), and the plant's own
+    checks find the body, sites, actuators, numerics and sensors it needs.
+
+    Raises:
+      ConfigError: at ``key`` of ``source``.
+    """
+
+    def bad(problem: str) -> ConfigError:
+        return ConfigError(key, f"{path}: {problem}", source)
+
+    try:
+        st = os.stat(path)
+    except OSError as err:
+        if err.errno == errno.ELOOP:
+            raise bad("symlink loop (too many levels of symbolic links)") from None
+        raise bad(f"cannot read it: {_os_problem(err)}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise bad("is a directory, not a model file")
+    if not stat.S_ISREG(st.st_mode):
+        raise bad("is not a regular file (a FIFO, device or socket)")
+    try:
+        with open(path, "rb", buffering=0, opener=_nonblocking) as f:
+            root = ET.parse(f).getroot()
+    except ET.ParseError as err:
+        raise bad(f"expected an MJCF (XML) file, got malformed XML: {err}") from None
+    except OSError as err:
+        raise bad(f"cannot read it: {_os_problem(err)}") from None
+    if root.tag != "mujoco":
+        raise bad(f"expected an MJCF file with a <mujoco> root element, got <{root.tag}>")
+
+    from quadmj.plant import ModelError, Plant, load_spec, mujoco_warnings, vehicle_params
+
+    try:
+        spec = load_spec(path)
+        with mujoco_warnings() as warnings:
+            try:
+                model = spec.compile()
+            except ValueError as exc:
+                detail = " ".join(" ".join([str(exc), *warnings]).split())
+                raise ModelError(f"does not compile: {detail}") from exc
+        vehicle_params(model)
+        Plant(model)
+    except ModelError as exc:
+        raise bad(f"not a quadmj quadrotor model: {' '.join(str(exc).split())}") from None
+
+
+def _nonblocking(path: str, flags: int) -> int:
+    return os.open(path, flags | getattr(os, "O_NONBLOCK", 0))
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What one run will need.
+
+    Attributes:
+      rows: recorded rows (physics steps, or fewer with a recording rate).
+      memory_bytes: memory of the in-memory episode.
+      disk_bytes: size of the recording (``.rrd`` plus metrics).
+    """
+
+    rows: int
+    memory_bytes: int
+    disk_bytes: int
+
+
+def estimate(scenario) -> Estimate:
+    """Rows, in-memory episode bytes and recording bytes of a scenario's run (upper estimates)."""
+    from quadmj import simulate
+    from quadmj.controllers import registry
+
+    steps = round(scenario.duration / scenario.timestep) + 1
+    record_rate = getattr(scenario, "record_rate", None)
+    rows = steps if not record_rate else min(steps, round(scenario.duration * record_rate) + 1)
+    cls = registry.get(scenario.controller.name)
+    width = simulate._ROW_WIDTH + sum(cls.signal_sizes)
+    memory = int(steps * 8 * width * MEMORY_FACTOR)
+    disk = int(rows * 8 * width * RRD_FACTOR) + RRD_FIXED_BYTES
+    return Estimate(rows=rows, memory_bytes=memory, disk_bytes=disk)
+
+
+def memory_available() -> int | None:
+    """Bytes of memory available to a new allocation (``MemAvailable``), None if unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def _gb(n: float) -> str:
+    return f"{n / 1e9:.3g} GB" if n >= 1e8 else f"{n / 1e6:.3g} MB"
+
+
+def check_resources(
+    scenarios: Sequence,
+    sources: Sequence[str],
+    out: Path | None,
+    *,
+    in_memory: bool,
+    duration_sources: Sequence[str] | None = None,
+) -> None:
+    """Refuses runs whose episode cannot fit in memory or whose recordings cannot fit on disk.
+
+    Args:
+      scenarios: the scenarios about to run, one after the other.
+      sources: the file each came from (for the messages).
+      out: the output directory, or None when nothing is written.
+      in_memory: the run keeps its whole episode in memory (the Python API, or a run loop that
+        does not stream).
+      duration_sources: per scenario, the source that set ``duration`` (``--set`` or the file);
+        default: ``sources``.
+
+    Raises:
+      ConfigError: at ``duration`` of the scenario that does not fit, or at ``--out`` when the
+        batch as a whole does not fit on disk.
+    """
+    where = list(duration_sources or sources)
+    estimates = [estimate(s) for s in scenarios]
+    if in_memory:
+        avail = memory_available()
+        for s, e, src in zip(scenarios, estimates, where, strict=True):
+            if avail is not None and e.memory_bytes > avail:
+                raise ConfigError(
+                    "duration",
+                    f"expected a run whose episode fits in memory, got {s.duration:g} s = "
+                    f"{e.rows} rows needing about {_gb(e.memory_bytes)}, with {_gb(avail)} "
+                    "available; shorten the run",
+                    src,
+                )
+    if out is None:
+        return
+    free = shutil.disk_usage(out).free
+    for s, e, src in zip(scenarios, estimates, where, strict=True):
+        if e.disk_bytes > free:
+            raise ConfigError(
+                "duration",
+                f"expected a recording that fits on disk, got {s.duration:g} s = {e.rows} rows "
+                f"needing about {_gb(e.disk_bytes)}, with {_gb(free)} free in {out}; shorten "
+                "the run, record at a lower rate or pass --no-record",
+                src,
+            )
+    total = sum(e.disk_bytes for e in estimates)
+    if total > free:
+        raise ConfigError(
+            "",
+            f"{out}: expected room for {len(estimates)} recordings, got about {_gb(total)} "
+            f"needed and {_gb(free)} free; run fewer scenarios or free space",
+            "--out",
+        )

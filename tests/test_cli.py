@@ -1,0 +1,370 @@
+"""The command line under fault injection: exit codes, one-line errors, pre-flight, batches."""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from quadmj import _cli, run
+from quadmj.controllers import registry
+from quadmj.controllers.hierarchical_blf import HierarchicalBLF
+
+REPO = Path(__file__).resolve().parent.parent
+SCENARIOS = REPO / "scenarios"
+SHORT = ("--set", "duration=0.05", "--no-progress")
+
+
+class ExplodingController(HierarchicalBLF):
+    """Raises inside update() on its third tick: a bug in a third-party controller."""
+
+    name = "exploding"
+    ticks = 0
+
+    def update(self, meas, ref):
+        ExplodingController.ticks += 1
+        if ExplodingController.ticks == 3:
+            raise ZeroDivisionError("the controller divided by zero")
+        return super().update(meas, ref)
+
+
+@pytest.fixture
+def exploding(monkeypatch: pytest.MonkeyPatch) -> str:
+    monkeypatch.setitem(registry._runtime, "exploding", ExplodingController)
+    monkeypatch.setattr(ExplodingController, "ticks", 0)
+    return "exploding"
+
+
+@pytest.fixture
+def no_physics(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Fails the test if any simulation starts."""
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a simulation started although a pre-flight check should fail")
+
+    monkeypatch.setattr("quadmj.simulate.run", refuse)
+
+
+def cli(capsys: pytest.CaptureFixture[str], *args: object) -> tuple[int, list[str], str]:
+    """Runs the main in-process: exit code, stderr lines, stdout."""
+    code = run.main([str(a) for a in args])
+    captured = capsys.readouterr()
+    return code, captured.err.strip().splitlines(), captured.out
+
+
+def scenario_dir(tmp_path: Path, *names: str) -> Path:
+    d = tmp_path / "batch"
+    d.mkdir(exist_ok=True)
+    for name in names:
+        shutil.copy(SCENARIOS / f"{name}.yaml", d / f"{name}.yaml")
+    return d
+
+
+# --------------------------------------------------------------------------------------------
+# Exit code 3: environment and internal failures
+# --------------------------------------------------------------------------------------------
+
+
+def test_an_exception_in_a_controller_exits_3_with_one_line(capsys, tmp_path, exploding):
+    args = [SCENARIOS / "hover_yaw.yaml", "--set", f"controller.name={exploding}", *SHORT]
+    code, err, _ = cli(capsys, *args, "--out", tmp_path)
+    assert code == _cli.EXIT_INTERNAL
+    assert len(err) == 1, err
+    assert err[0].startswith(
+        "error: hover_yaw.yaml: internal error: ZeroDivisionError: the controller divided by zero"
+        " (at tests/test_cli.py:"
+    ), err
+    assert "--debug" in err[0]
+    assert not list(tmp_path.iterdir())  # nothing written for a run that crashed
+
+
+def test_debug_shows_the_traceback(capsys, tmp_path, exploding, monkeypatch):
+    args = [SCENARIOS / "hover_yaw.yaml", "--set", f"controller.name={exploding}", *SHORT]
+    code, err, _ = cli(capsys, *args, "--out", tmp_path, "--debug")
+    assert code == 3
+    assert err[0] == "Traceback (most recent call last):"
+    assert err[-1].startswith("error: hover_yaw.yaml: internal error: ZeroDivisionError")
+    monkeypatch.setenv("QUADMJ_DEBUG", "1")
+    ExplodingController.ticks = 0
+    code, err, _ = cli(capsys, *args, "--out", tmp_path)
+    assert code == 3 and err[0] == "Traceback (most recent call last):"
+
+
+@pytest.mark.parametrize(
+    ("exc", "code", "line"),
+    [
+        (KeyboardInterrupt(), 130, "interrupted"),
+        (MemoryError(), 3, "error: hover_yaw.yaml: out of memory (MemoryError)"),
+        (RecursionError("maximum recursion depth exceeded"), 3, "error: hover_yaw.yaml: internal"),
+        (
+            ModuleNotFoundError("No module named 'rerun'", name="rerun"),
+            3,
+            "error: hover_yaw.yaml: ",
+        ),
+    ],
+)
+def test_no_traceback_without_debug(capsys, tmp_path, monkeypatch, exc, code, line):
+    def boom(*args, **kwargs):
+        raise exc
+
+    monkeypatch.setattr("quadmj.simulate.run", boom)
+    got, err, _ = cli(capsys, SCENARIOS / "hover_yaw.yaml", *SHORT, "--out", tmp_path)
+    assert got == code
+    assert len(err) == 1 and err[0].startswith(line), err
+    assert "Traceback" not in "\n".join(err)
+
+
+def test_a_failed_write_exits_3_and_the_batch_goes_on(capsys, tmp_path, monkeypatch):
+    batch = scenario_dir(tmp_path, "hover_yaw", "step_x")
+    real = run.write_outputs
+
+    def write(result, out):
+        if result.scenario.name == "hover_yaw":
+            raise OSError(errno.ENOSPC, "No space left on device", str(out / "hover_yaw.rrd"))
+        return real(result, out)
+
+    monkeypatch.setattr(run, "write_outputs", write)
+    out = tmp_path / "out"
+    code, err, stdout = cli(capsys, batch, *SHORT, "--out", out)
+    assert code == 3
+    assert err == [
+        f"error: hover_yaw.yaml: writing to --out {out}: I/O error: {out}/hover_yaw.rrd: "
+        "No space left on device"
+    ]
+    assert (out / "step_x.metrics.json").exists() and (out / "step_x.rrd").exists()
+    assert "1 of 2 scenarios ran; not run: hover_yaw.yaml (3)" in stdout
+
+
+# --------------------------------------------------------------------------------------------
+# Exit code 2: found before any physics
+# --------------------------------------------------------------------------------------------
+
+
+def test_an_impossible_out_is_found_before_any_physics(capsys, tmp_path, no_physics):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    code, err, _ = cli(capsys, SCENARIOS / "hover_yaw.yaml", "--out", blocker / "runs")
+    assert code == 2
+    assert err == [
+        f"error: --out: {blocker}/runs: cannot create it: a parent is a file, not a directory"
+    ]
+    code, err, _ = cli(capsys, SCENARIOS / "hover_yaw.yaml", "--out", blocker)
+    assert err == [f"error: --out: {blocker}: exists and is not a directory"]
+
+
+def test_a_non_writable_out_is_found_before_any_physics(capsys, tmp_path, no_physics):
+    if os.geteuid() == 0:
+        pytest.skip("root writes everywhere")
+    out = tmp_path / "ro"
+    out.mkdir()
+    out.chmod(0o500)
+    try:
+        code, err, _ = cli(capsys, SCENARIOS / "hover_yaw.yaml", "--out", out)
+    finally:
+        out.chmod(0o700)
+    assert code == 2
+    assert err == [f"error: --out: {out}: not writable: Permission denied"]
+
+
+def test_a_name_too_long_for_the_file_system(capsys, tmp_path, no_physics):
+    code, err, _ = cli(
+        capsys, SCENARIOS / "hover_yaw.yaml", "--set", "name=" + "n" * 250, "--out", tmp_path
+    )
+    assert code == 2 and len(err) == 1
+    assert err[0].startswith("error: --set: name: expected a name whose output file names fit in ")
+
+
+def test_a_duration_that_cannot_fit_in_memory(capsys, tmp_path, no_physics):
+    code, err, _ = cli(
+        capsys, SCENARIOS / "hover_yaw.yaml", "--set", "duration=1e9", "--out", tmp_path
+    )
+    assert code == 2 and len(err) == 1
+    assert err[0].startswith(
+        "error: --set: duration: expected a run whose episode fits in memory, got 1e+09 s = "
+    ), err
+
+
+MALFORMED_MODELS = {
+    "unclosed.xml": ("<mujoco><worldbody>\n", "got malformed XML: no element found: line 2"),
+    "noextension": ("<mujoco><worldbody>\n", "got malformed XML"),
+    "notmjcf.xml": ("<robot name='x'/>\n", "with a <mujoco> root element, got <robot>"),
+    "empty_world.xml": ("<mujoco/>\n", "not a quadmj quadrotor model: "),
+    "bad_value.xml": (
+        "<mujoco><worldbody><geom type='nope' size='1'/></worldbody></mujoco>\n",
+        "not a quadmj quadrotor model: not a valid MJCF model: XML Error: invalid keyword",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(MALFORMED_MODELS))
+def test_a_malformed_model_is_bad_input_and_leaves_no_mujoco_log(
+    capsys, tmp_path, monkeypatch, no_physics, name
+):
+    text, needle = MALFORMED_MODELS[name]
+    model = tmp_path / name
+    model.write_text(text)
+    monkeypatch.chdir(tmp_path)
+    code, err, _ = cli(
+        capsys,
+        SCENARIOS / "hover_yaw.yaml",
+        "--set",
+        f"plant.model={model}",
+        "--out",
+        tmp_path / "out",
+    )
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith(f"error: --set: plant.model: {model}: ")
+    assert needle in err[0], err
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_the_dm_control_environment_leaves_no_mujoco_log(tmp_path, monkeypatch):
+    from quadmj.env import make_env
+    from quadmj.plant import ModelError
+
+    model = tmp_path / "noextension"
+    model.write_text("<mujoco><worldbody>\n")
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ModelError, match="not a valid MJCF model"):
+        make_env(SCENARIOS / "hover_yaw.yaml", [f"plant.model={model}"])
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_set_errors_found_while_building_name_set(capsys, tmp_path):
+    code, err, _ = cli(
+        capsys,
+        SCENARIOS / "roll_0p2.yaml",
+        "--set",
+        "initial.attitude=[1.2, 0, 0]",
+        "--out",
+        tmp_path,
+    )
+    assert code == 2
+    assert err[0].startswith("error: --set: initial: initial roll error"), err
+    code, err, _ = cli(
+        capsys,
+        SCENARIOS / "hover_yaw.yaml",
+        "--set",
+        "plant.inertia_scale=[1, 1, 9]",
+        "--out",
+        tmp_path,
+    )
+    assert code == 2
+    assert err == [
+        "error: --set: plant: the overridden model does not compile: Error: inertia must satisfy "
+        "A + B >= C; use 'balanceinertia' to fix Element name 'quadrotor', id 1, line 0"
+    ]
+    # the same problem written in the file names the file
+    bad = tmp_path / "bad.yaml"
+    text = (SCENARIOS / "roll_0p2.yaml").read_text()
+    assert "  attitude: [0.2, 0.0, 0.0]\n" in text
+    bad.write_text(text.replace("  attitude: [0.2, 0.0, 0.0]", "  attitude: [1.2, 0.0, 0.0]"))
+    code, err, _ = cli(capsys, bad, "--out", tmp_path)
+    assert code == 2 and err[0].startswith("error: bad.yaml: initial: initial roll error"), err
+
+
+# --------------------------------------------------------------------------------------------
+# Odd scenario files, in subprocesses with a timeout (a hang must fail, not block the suite)
+# --------------------------------------------------------------------------------------------
+
+
+def run_cli(tmp_path: Path, *args: object, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "quadmj.run", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=timeout,
+        check=False,
+    )
+
+
+def test_a_fifo_in_directory_mode_neither_hangs_nor_stops_the_batch(tmp_path):
+    batch = scenario_dir(tmp_path, "hover_yaw")
+    os.mkfifo(batch / "pipe.yaml")
+    proc = run_cli(tmp_path, batch, *SHORT, "--out", tmp_path / "out", timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.splitlines() == [
+        "error: pipe.yaml: is a FIFO (named pipe), not a regular file"
+    ]
+    assert (tmp_path / "out" / "hover_yaw.metrics.json").exists()
+    assert "Traceback" not in proc.stderr
+
+
+def test_a_symlink_loop_and_a_directory(tmp_path):
+    (tmp_path / "a.yaml").symlink_to(tmp_path / "b.yaml")
+    (tmp_path / "b.yaml").symlink_to(tmp_path / "a.yaml")
+    proc = run_cli(tmp_path, tmp_path / "a.yaml", "--out", tmp_path / "out", timeout=60)
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines() == [
+        "error: a.yaml: symlink loop (too many levels of symbolic links)"
+    ]
+
+
+# --------------------------------------------------------------------------------------------
+# Directory mode
+# --------------------------------------------------------------------------------------------
+
+
+def test_two_scenarios_with_one_name_refuse_the_batch(capsys, tmp_path, no_physics):
+    batch = scenario_dir(tmp_path, "hover_yaw", "step_x")
+    text = (batch / "step_x.yaml").read_text()
+    assert text.startswith("name: step_x\n")
+    (batch / "step_x.yaml").write_text(text.replace("name: step_x", "name: hover_yaw", 1))
+    code, err, _ = cli(capsys, batch, "--out", tmp_path / "out")
+    assert code == 2
+    assert err == [
+        "error: hover_yaw.yaml, step_x.yaml: name: expected unique scenario names in a batch, got "
+        "'hover_yaw' 2 times (each run writes hover_yaw.rrd and hover_yaw.metrics.json)"
+    ]
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_bad_scenario_does_not_stop_the_batch(capsys, tmp_path):
+    batch = scenario_dir(tmp_path, "hover_yaw")
+    (batch / "broken.yaml").write_text("duration: [\n")
+    code, err, stdout = cli(capsys, batch, *SHORT, "--out", tmp_path / "out")
+    assert code == 2
+    assert len(err) == 1 and err[0].startswith("error: broken.yaml: line "), err
+    assert (tmp_path / "out" / "hover_yaw.rrd").exists()
+    doc = json.loads((tmp_path / "out" / "hover_yaw.metrics.json").read_text())
+    assert doc["scenario"] == "hover_yaw"
+    assert "1 of 2 scenarios ran; not run: broken.yaml (2)" in stdout
+
+
+# --------------------------------------------------------------------------------------------
+# The other commands follow the same convention
+# --------------------------------------------------------------------------------------------
+
+
+def test_compare_and_bench_exit_3_on_an_internal_failure(capsys, tmp_path, monkeypatch):
+    from quadmj import bench, compare
+
+    doc = {"scenario": {"name": "x"}, "metrics": {"m": 1.0}, "passed": True}
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "x.metrics.json").write_text(json.dumps(doc))
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("compare bug")
+
+    monkeypatch.setattr(compare, "compare_runs", broken)
+    code = compare.main([str(tmp_path / "a"), str(tmp_path / "a")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 3
+    assert len(err) == 1 and err[0].startswith(
+        "quadmj.compare: error: internal error: RuntimeError: compare bug"
+    )
+
+    monkeypatch.setattr(bench, "run_matrix", broken)
+    code = bench.main(
+        ["--scenarios", str(SCENARIOS / "hover_yaw.yaml"), "--out", str(tmp_path / "b")]
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 3
+    assert len(err) == 1 and err[0].startswith("quadmj.bench: error: internal error: RuntimeError")
