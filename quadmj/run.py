@@ -67,7 +67,8 @@ def summary_table(results: Sequence) -> str:
 def _scenario_files(target: Path) -> list[Path]:
     from quadmj.resources import resolve_scenario_target
 
-    target = resolve_scenario_target(target)  # a path, else a bundled scenario by name
+    if not target.is_symlink():  # a broken or looping symlink: the loader says which
+        target = resolve_scenario_target(target)  # a path, else a bundled scenario by name
     if target.is_dir():
         files = sorted(
             p for p in target.iterdir() if p.suffix in (".yaml", ".yml") and not p.is_dir()
