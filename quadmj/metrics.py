@@ -8,6 +8,7 @@ in :data:`LOWER_BOUND_METRICS`, which must be at least the limit. See docs/metri
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -67,9 +68,96 @@ TIMING_METRICS: frozenset[str] = frozenset(
 )
 
 
-def _f(x: float) -> float | None:
+def _f(x: Any) -> float | None:
     x = float(x)
     return x if math.isfinite(x) else None
+
+
+class ExactSum:
+    """The correctly rounded sum of float64 values, added in any number of pieces.
+
+    The sum does not depend on how the values are split or ordered, so a metric summed chunk by
+    chunk during a run (:class:`OnlineMetrics`) equals the same metric summed over the whole
+    array (:func:`compute_metrics`) bit for bit; a plain ``np.sum`` would not (its pairwise tree
+    depends on the array length). Each finite value is an integer multiple of 2**-1126
+    (``mantissa * 2**(exponent - 53)``), so the running total is a Python integer; non-finite
+    values follow IEEE rules (NaN, or +inf and -inf together, give NaN).
+    """
+
+    __slots__ = ("_nan", "_neg_inf", "_pos_inf", "_total")
+    _BIAS = 1126  # 1073 (smallest frexp exponent) + 53 mantissa bits
+
+    def __init__(self) -> None:
+        self._total = 0
+        self._nan = self._pos_inf = self._neg_inf = False
+
+    def add(self, values: np.ndarray) -> ExactSum:
+        x = np.asarray(values, dtype=np.float64).reshape(-1)
+        finite = np.isfinite(x)
+        if not finite.all():
+            bad = x[~finite]
+            self._nan |= bool(np.isnan(bad).any())
+            self._pos_inf |= bool((bad == np.inf).any())
+            self._neg_inf |= bool((bad == -np.inf).any())
+            x = x[finite]
+        x = x[x != 0.0]
+        if x.size == 0:
+            return self
+        frac, exp = np.frexp(x)
+        mant = (frac * 2.0**53).astype(np.int64)  # exact: |mant| < 2**53
+        hi, lo = mant >> 26, mant & ((1 << 26) - 1)  # mant = hi * 2**26 + lo, arithmetic shift
+        shifts, group = np.unique(exp.astype(np.int64) + (self._BIAS - 53), return_inverse=True)
+        for start in range(0, x.size, 1 << 24):  # float64 sums of < 2**24 parts stay exact
+            sl = slice(start, start + (1 << 24))
+            his = np.bincount(group[sl], weights=hi[sl], minlength=shifts.size)
+            los = np.bincount(group[sl], weights=lo[sl], minlength=shifts.size)
+            for k, h, lo_ in zip(shifts.tolist(), his.tolist(), los.tolist(), strict=True):
+                self._total += ((int(h) << 26) + int(lo_)) << k
+        return self
+
+    def value(self) -> float:
+        if self._nan or (self._pos_inf and self._neg_inf):
+            return math.nan
+        if self._pos_inf:
+            return math.inf
+        if self._neg_inf:
+            return -math.inf
+        try:
+            return self._total / (1 << self._BIAS)  # int / int: correctly rounded
+        except OverflowError:
+            return math.inf if self._total > 0 else -math.inf
+
+
+def tick_metrics(values_ns: np.ndarray, counts: np.ndarray) -> dict[str, float]:
+    """Mean and 99th percentile of the controller tick times [us] from their histogram.
+
+    ``values_ns`` are the distinct tick durations [ns] in increasing order and ``counts`` how
+    often each occurred (``np.unique(ticks, return_counts=True)``): a run keeps this histogram
+    instead of every tick, so its memory does not grow with the duration. The percentile
+    interpolates linearly between order statistics (numpy's default method).
+    """
+    values = np.asarray(values_ns, dtype=np.int64)
+    counts = np.asarray(counts, dtype=np.int64)
+    n = int(counts.sum())
+    total = sum(int(v) * int(c) for v, c in zip(values.tolist(), counts.tolist(), strict=True))
+    cum = np.cumsum(counts)
+
+    def order_stat(k: int) -> float:  # the k-th smallest tick (0-based) [us]
+        return int(values[int(np.searchsorted(cum, k, side="right"))]) / 1e3
+
+    h = 0.99 * (n - 1)
+    lo = math.floor(h)
+    a, b = order_stat(lo), order_stat(min(lo + 1, n - 1))
+    return {
+        "controller_step_us_mean": total / n / 1e3,
+        "controller_step_us_p99": a + (b - a) * (h - lo),
+    }
+
+
+def _mean(values: np.ndarray) -> float:
+    """Mean with a correctly rounded sum (see :class:`ExactSum`)."""
+    x = np.asarray(values)
+    return ExactSum().add(x).value() / x.shape[0]
 
 
 def _settle(t: np.ndarray, err: np.ndarray, ts: float, t_end: float, band: float) -> float:
@@ -158,18 +246,17 @@ def compute_metrics(
     out["uses_velocity"] = bool(uses_velocity)
     out["simulated_time_s"] = float(ep.meta.get("simulated_time_s", ep.t[-1] if n else 0.0))
     if tick_ns is not None and len(tick_ns):
-        us = np.asarray(tick_ns, dtype=float) / 1e3
-        out["controller_step_us_mean"] = float(us.mean())
-        out["controller_step_us_p99"] = float(np.percentile(us, 99))
+        values, counts = np.unique(np.asarray(tick_ns, dtype=np.int64), return_counts=True)
+        out.update(tick_metrics(values, counts))
     if wall_s:
         out["realtime_factor"] = out["simulated_time_s"] / wall_s
     if n == 0:
         return out
     e = ep["error/position"]
     en = np.linalg.norm(e, axis=1)
-    out["position_error_rms_m"] = _f(np.sqrt(np.mean(en**2)))
+    out["position_error_rms_m"] = _f(math.sqrt(_mean(en**2)))
     out["position_error_max_m"] = _f(en.max())
-    out["position_error_rms_m_xyz"] = [_f(x) for x in np.sqrt(np.mean(e**2, axis=0))]
+    out["position_error_rms_m_xyz"] = [_f(math.sqrt(_mean(e[:, k] ** 2))) for k in range(3)]
     out["position_error_max_m_xyz"] = [_f(x) for x in np.abs(e).max(axis=0)]
     out["position_error_final_m"] = _f(en[-1])
     eul = ep["truth/euler"]
@@ -190,20 +277,279 @@ def compute_metrics(
     out["yaw_settling_time_s"] = None if yaw_settle is None else _f(yaw_settle)
     if "controller/barrier_margin" in ep:
         out["barrier_margin_min"] = _f(ep["controller/barrier_margin"].min())
-    out["rotor_saturation_fraction"] = float(ep["rotor/saturated"].mean())
+    out["rotor_saturation_fraction"] = _mean(ep["rotor/saturated"])
     sub = int(ep.meta.get("control_substeps", 1))  # the controller ticked every sub rows
     if "controller/saturated" in ep:
-        out["allocation_saturation_fraction"] = float(ep["controller/saturated"][::sub].mean())
+        out["allocation_saturation_fraction"] = _mean(ep["controller/saturated"][::sub])
     if "controller/guard" in ep:
-        out["guard_fraction"] = float(ep["controller/guard"][::sub].mean())
+        out["guard_fraction"] = _mean(ep["controller/guard"][::sub])
     w = ep["rotor/speed"]
     out["rotor_speed_max_rad_s"] = _f(w.max())
     out["rotor_speed_min_rad_s"] = _f(w.min())
     hf = hover_force if hover_force is not None else ep.meta.get("hover_force_n")
     if hf is not None:
         dev = ep["rotor/force"] - hf
-        out["control_effort_rms_n"] = _f(np.sqrt(np.mean(np.sum(dev**2, axis=1))))
+        out["control_effort_rms_n"] = _f(math.sqrt(_mean(np.sum(dev**2, axis=1))))
     return out
+
+
+class _Settling:
+    """Online :func:`settling_times` for one list of step times (see :class:`OnlineMetrics`).
+
+    The rows between a step and the next (or the end) form its window. A yaw step's band is
+    known when its window opens (2 % of the reference jump across it), so the window needs only
+    the last row whose error exceeds it. A position step's band is 2 % of the reference
+    displacement up to the window's *last* row, known only when the window closes: the window
+    then keeps the rows whose error is larger than every later error of the window (a suffix-
+    maximum staircase): the last row above any band is on it. The staircase is short unless the
+    error decreases monotonically for long; errors <= 1e-11 (below any band of a counted step,
+    2 % of > 1e-9) are not kept.
+    """
+
+    _FLOOR = 1e-11
+
+    def __init__(self, step_times: Sequence[float], yaw: bool):
+        self.steps = sorted(float(s) for s in step_times)
+        self.yaw = yaw
+        self.next = 0  # index into steps of the next window to open
+        self.started = False
+        self.out: list[float] = []
+        self.win: dict[str, Any] | None = None
+        self.prev_ref: Any = None  # reference of the last row seen (for a yaw jump)
+
+    def feed(self, start: int, t: np.ndarray, err: np.ndarray, ref: np.ndarray) -> None:
+        m = t.shape[0]
+        if not self.started:  # steps before the first row are not steps of this episode
+            self.steps = [s for s in self.steps if s >= t[0]]
+            self.started = True
+        pos = 0
+        while True:
+            b = m
+            if self.next < len(self.steps):
+                b = int(np.searchsorted(t, self.steps[self.next]))
+            if self.win is not None and b > pos:
+                self._add(start, t, err, ref, pos, b)
+            if b >= m:
+                break
+            self._close()
+            ts = self.steps[self.next]
+            self.next += 1
+            before = np.copy(ref[b - 1]) if b > 0 else self.prev_ref
+            if before is None:  # the first row of the episode: no jump (as yd[max(i0 - 1, 0)])
+                before = np.copy(ref[b])
+            # copies: a chunk's arrays may be views into a buffer that the next chunk reuses
+            ref0 = np.copy(ref[b])
+            self.win = {"ts": ts, "i0": start + b, "ref0": ref0, "before": before, "rows": 0}
+            if self.yaw:
+                jump = abs(float(wrap_angle(np.array(ref0 - before))))
+                self.win["band"] = 0.02 * jump if jump > 1e-9 else None
+                self.win["last"] = None  # (row, time of the next row) of the last exceedance
+            else:
+                self.win["idx"] = np.zeros(0, dtype=np.int64)
+                self.win["err"] = np.zeros(0)
+                self.win["tnext"] = np.zeros(0)
+            pos = b
+        self.prev_ref = np.copy(ref[m - 1])
+
+    def _add(self, start: int, t: np.ndarray, err: np.ndarray, ref: np.ndarray, a: int, b: int):
+        w = self.win
+        assert w is not None
+        e = err[a:b]
+        tt = t[a:b]
+        if w["rows"] and not self.yaw and w["tnext"].size and np.isnan(w["tnext"][-1]):
+            w["tnext"][-1] = tt[0]  # the staircase's last row was the last row of a chunk
+        if w["rows"] and self.yaw and w["last"] is not None and w["last"][1] is None:
+            w["last"] = (w["last"][0], float(tt[0]))
+        w["rows"] += b - a
+        w["last_row"] = start + b - 1
+        w["ref_last"] = np.copy(ref[b - 1])
+        tnext = np.append(tt[1:], np.nan)
+        if self.yaw:
+            if w["band"] is None:
+                return
+            out = np.nonzero(e > w["band"])[0]
+            if out.size:
+                k = int(out[-1])
+                w["last"] = (start + a + k, None if np.isnan(tnext[k]) else float(tnext[k]))
+            return
+        e = np.where(np.isnan(e), -np.inf, e)
+        suffix = np.maximum.accumulate(e[::-1])[::-1]
+        later = np.append(suffix[1:], -np.inf)
+        keep = (e > later) & (e > self._FLOOR)
+        old = w["err"] > suffix[0]
+        w["idx"] = np.concatenate([w["idx"][old], start + a + np.nonzero(keep)[0]])
+        w["err"] = np.concatenate([w["err"][old], e[keep]])
+        w["tnext"] = np.concatenate([w["tnext"][old], tnext[keep]])
+
+    def _close(self) -> None:
+        w, self.win = self.win, None
+        if w is None:
+            return
+        ts = w["ts"]
+        if self.yaw:
+            if w["band"] is None:
+                return
+            if not w["rows"]:
+                self.out.append(math.nan)
+            elif w["last"] is None:
+                self.out.append(0.0)
+            elif w["last"][0] == w["last_row"]:
+                self.out.append(math.inf)
+            else:
+                self.out.append(float(w["last"][1] - ts))
+            return
+        ref_last = w["ref_last"] if w["rows"] else w["ref0"]
+        disp = float(np.linalg.norm(ref_last - w["ref0"]))
+        if disp <= 1e-9:
+            return
+        band = 0.02 * disp
+        above = np.nonzero(w["err"] > band)[0]
+        if above.size == 0:
+            self.out.append(0.0)
+            return
+        k = int(above[-1])
+        if w["idx"][k] == w["last_row"]:
+            self.out.append(math.inf)
+        else:
+            self.out.append(float(w["tnext"][k] - ts))
+
+    def result(self) -> float | None:
+        self._close()
+        return max(self.out) if self.out else None
+
+
+class OnlineMetrics:
+    """:func:`compute_metrics`, fed chunk by chunk during a run (memory independent of duration).
+
+    Gives the same dict as :func:`compute_metrics` over the concatenated chunks, bit for bit:
+    maxima and minima are exact in any order, sums use :class:`ExactSum`, settling times follow
+    each step's window (:class:`_Settling`) and tick times are kept as a histogram of their
+    integer nanoseconds (:func:`tick_metrics`). Tested against :func:`compute_metrics`, which
+    stays the reference.
+
+    Args: as :func:`compute_metrics`; ``control_substeps``: the controller ticked at rows 0,
+    ``control_substeps``, 2 ``control_substeps``, ... (``ep.meta["control_substeps"]`` there).
+    """
+
+    def __init__(
+        self,
+        position_steps: Sequence[float] = (),
+        yaw_steps: Sequence[float] = (),
+        control_substeps: int = 1,
+        hover_force: float | None = None,
+    ):
+        self.sub = int(control_substeps)
+        self.hover_force = hover_force
+        self.n = 0
+        self.ticks: Counter[int] = Counter()
+        self._sums: dict[str, ExactSum] = {}
+        self._counts: dict[str, int] = {}
+        self._max: dict[str, np.ndarray] = {}
+        self._min: dict[str, np.ndarray] = {}
+        self._final: float | None = None
+        self._yaw = _Settling(yaw_steps, yaw=True)
+        self._pos = _Settling(position_steps, yaw=False)
+        self._keys: frozenset[str] = frozenset()
+
+    def _sum(self, name: str, values: np.ndarray) -> None:
+        self._sums.setdefault(name, ExactSum()).add(values)
+        self._counts[name] = self._counts.get(name, 0) + int(np.shape(values)[0])
+
+    def _fold(self, table: dict[str, np.ndarray], name: str, value: Any, fn: Any) -> None:
+        value = np.asarray(value)
+        table[name] = value if name not in table else fn(np.stack([table[name], value]), axis=0)
+
+    def add_ticks(self, ticks_ns: Sequence[int]) -> None:
+        """Wall times of controller ticks [ns] (integers)."""
+        self.ticks.update(ticks_ns)
+
+    def add(self, start: int, t: np.ndarray, series: Mapping[str, np.ndarray]) -> None:
+        """Rows ``start .. start + len(t) - 1`` of the episode: times and series (as in Episode)."""
+        m = t.shape[0]
+        if m == 0:
+            return
+        if not self.n:
+            self._keys = frozenset(series)
+        self.n += m
+        e = series["error/position"]
+        en = np.linalg.norm(e, axis=1)
+        self._sum("en2", en**2)
+        for k in range(3):
+            self._sum(f"e2_{k}", e[:, k] ** 2)
+        self._fold(self._max, "en", en.max(), np.max)
+        self._fold(self._max, "e_xyz", np.abs(e).max(axis=0), np.max)
+        self._final = en[-1]
+        eul = series["truth/euler"]
+        yd = series["reference/yaw"]
+        if "controller/attitude_commanded" in series:
+            cmd = series["controller/attitude_commanded"]
+        else:
+            cmd = np.column_stack([np.zeros(m), np.zeros(m), yd])
+        att = np.abs(wrap_angle(eul - cmd))
+        self._fold(self._max, "att", att.max(axis=0), np.max)
+        self._fold(self._max, "yaw_ref", np.abs(wrap_angle(eul[:, 2] - yd)).max(), np.max)
+        q = series["truth/quaternion"]
+        bz = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)
+        self._fold(self._max, "tilt", np.arccos(np.clip(bz, -1.0, 1.0)).max(), np.max)
+        self._yaw.feed(start, t, np.abs(wrap_angle(eul[:, 2] - yd)), yd)
+        self._pos.feed(start, t, en, series["reference/position"])
+        if "controller/barrier_margin" in series:
+            self._fold(self._min, "margin", series["controller/barrier_margin"].min(), np.min)
+        self._sum("saturated", series["rotor/saturated"])
+        first_tick = (-start) % self.sub
+        for key in ("controller/saturated", "controller/guard"):
+            if key in series and first_tick < m:
+                self._sum(key, series[key][first_tick :: self.sub])
+        w = series["rotor/speed"]
+        self._fold(self._max, "w", w.max(), np.max)
+        self._fold(self._min, "w", w.min(), np.min)
+        if self.hover_force is not None:
+            dev = series["rotor/force"] - self.hover_force
+            self._sum("effort", np.sum(dev**2, axis=1))
+
+    def _mean(self, name: str) -> float:
+        return self._sums[name].value() / self._counts[name]
+
+    def result(
+        self, simulated_time_s: float, wall_s: float | None = None, uses_velocity: bool = False
+    ) -> dict[str, Any]:
+        """The metrics dict (as :func:`compute_metrics`)."""
+        out: dict[str, Any] = {name: None for name in METRIC_DOCS}
+        out["uses_velocity"] = bool(uses_velocity)
+        out["simulated_time_s"] = float(simulated_time_s)
+        if self.ticks:
+            values = np.array(sorted(self.ticks), dtype=np.int64)
+            counts = np.array([self.ticks[v] for v in values.tolist()], dtype=np.int64)
+            out.update(tick_metrics(values, counts))
+        if wall_s:
+            out["realtime_factor"] = out["simulated_time_s"] / wall_s
+        if self.n == 0:
+            return out
+        mx, mn = self._max, self._min
+        out["position_error_rms_m"] = _f(math.sqrt(self._mean("en2")))
+        out["position_error_max_m"] = _f(mx["en"])
+        out["position_error_rms_m_xyz"] = [_f(math.sqrt(self._mean(f"e2_{k}"))) for k in range(3)]
+        out["position_error_max_m_xyz"] = [_f(x) for x in mx["e_xyz"]]
+        out["position_error_final_m"] = _f(self._final)  # type: ignore[arg-type]
+        out["attitude_error_max_rad_rpy"] = [_f(x) for x in mx["att"]]
+        out["yaw_error_max_rad"] = _f(mx["att"][2])
+        out["yaw_reference_error_max_rad"] = _f(mx["yaw_ref"])
+        out["tilt_max_rad"] = _f(mx["tilt"])
+        pos_settle, yaw_settle = self._pos.result(), self._yaw.result()
+        out["settling_time_s"] = None if pos_settle is None else _f(pos_settle)
+        out["yaw_settling_time_s"] = None if yaw_settle is None else _f(yaw_settle)
+        if "margin" in mn:
+            out["barrier_margin_min"] = _f(mn["margin"])
+        out["rotor_saturation_fraction"] = self._mean("saturated")
+        if "controller/saturated" in self._keys:
+            out["allocation_saturation_fraction"] = self._mean("controller/saturated")
+        if "controller/guard" in self._keys:
+            out["guard_fraction"] = self._mean("controller/guard")
+        out["rotor_speed_max_rad_s"] = _f(mx["w"])
+        out["rotor_speed_min_rad_s"] = _f(mn["w"])
+        if self.hover_force is not None:
+            out["control_effort_rms_n"] = _f(math.sqrt(self._mean("effort")))
+        return out
 
 
 def evaluate_thresholds(

@@ -10,7 +10,11 @@ recording) and ``<out>/<name>.metrics.json``, prints a summary table, and exits 
   before any physics runs: the scenario, ``--set``, the model file, ``--out``, names, memory, disk;
 * 3: an environment or internal failure: an I/O error while writing, a packaging problem, an
   exception raised inside a controller or trajectory (one line; ``--debug`` for the traceback);
-* 130 / 143: interrupted by SIGINT / SIGTERM.
+* 130 / 143: interrupted by SIGINT / SIGTERM (one line; the run's outputs are not written and
+  the previous ones stay, see quadmj.outputs).
+
+The ``.rrd`` is streamed to a temporary file during the run (the episode is not kept in memory)
+and both outputs are renamed into place together at the end (quadmj.outputs).
 
 With a directory every scenario is loaded and checked first: two scenarios with the same
 ``name:`` refuse the batch (exit 2) before anything runs. Then every scenario runs, even after
@@ -20,6 +24,7 @@ another one failed, each failure is reported on its own line, and the exit code 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -96,38 +101,81 @@ def _input_error(exc: BaseException, source: str, overrides: Sequence[str]) -> B
     return exc
 
 
-def run_one(path: Path, overrides: Sequence[str], out: Path | None, progress: bool | None):
+def run_one(
+    path: Path,
+    overrides: Sequence[str],
+    out: Path | None,
+    progress: bool | None,
+    record_rate: float | None = None,
+):
     """Loads, runs, records and writes one scenario; returns its Result (raises on bad input)."""
     from quadmj.scenario import load_scenario
 
-    scenario = load_scenario(path, overrides)
-    result = _simulate(scenario, path.name, overrides, progress)
-    if out is not None:
-        write_outputs(result, out)
-    return result
+    scenario = with_record_rate(load_scenario(path, overrides), record_rate)
+    return _simulate(scenario, path.name, overrides, progress, out=out)
 
 
-def _simulate(scenario, source: str, overrides: Sequence[str], progress: bool | None):
+def with_record_rate(scenario, record_rate: float | None):
+    """The scenario with ``--record-rate`` applied (None: unchanged).
+
+    Raises:
+      ConfigError: the rate does not divide the physics rate (source ``--record-rate``).
+    """
+    from quadmj.simulate import record_every
+
+    if record_rate is None:
+        return scenario
+    try:
+        record_every(scenario, record_rate)
+    except ConfigError as exc:
+        raise ConfigError("record_rate", exc.message, "--record-rate") from None
+    return dataclasses.replace(scenario, record_rate=record_rate)
+
+
+def _simulate(
+    scenario,
+    source: str,
+    overrides: Sequence[str],
+    progress: bool | None,
+    *,
+    out: Path | None = None,
+    interrupt=None,
+):
+    """Runs a scenario without keeping its episode; with ``out``, streams the ``.rrd`` and moves
+    both outputs into place at the end (nothing is written when the run fails or is stopped)."""
+    from quadmj.outputs import RunInterrupted, RunOutputs
     from quadmj.plant import ModelError
     from quadmj.simulate import run
 
     try:
-        return run(scenario, progress=progress)
+        if out is None:
+            return run(scenario, progress=progress, keep_episode=False, interrupt=interrupt)
+        with RunOutputs(out, scenario.name) as outputs:
+            result = run(
+                scenario,
+                progress=progress,
+                keep_episode=False,
+                recording=outputs.rrd_tmp,
+                interrupt=interrupt,
+                run_id=outputs.run_id,
+            )
+            if interrupt is not None and (signum := interrupt()):
+                raise RunInterrupted(signum, result.metrics.get("simulated_time_s"))
+            outputs.commit(result.to_json())
+        return result
     except (InitialStateError, ConfigError, ModelError) as exc:
         raise _input_error(exc, source, overrides) from exc
 
 
 def write_outputs(result, out: Path) -> tuple[Path, Path]:
-    """Writes ``<name>.metrics.json`` and ``<name>.rrd`` into ``out``."""
+    """Writes ``<name>.metrics.json`` and ``<name>.rrd`` of a finished run with its episode
+    (``run(..., keep_episode=True)``) into ``out``, as a pair (quadmj.outputs)."""
+    from quadmj.outputs import RunOutputs
     from quadmj.recording import write_recording
 
-    out.mkdir(parents=True, exist_ok=True)
-    name = result.scenario.name
-    mpath = out / f"{name}.metrics.json"
-    mpath.write_text(json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n")
-    rpath = out / f"{name}.rrd"
-    write_recording(rpath, result.episode, result.model)
-    return mpath, rpath
+    with RunOutputs(out, result.scenario.name) as outputs:
+        write_recording(outputs.rrd_tmp, result.episode, result.model)
+        return outputs.commit(result.to_json())
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -154,6 +202,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("runs"), help="output directory (runs/)")
     p.add_argument("--no-record", action="store_true", help="write no .rrd or metrics files")
     p.add_argument("--json", action="store_true", help="print the metrics JSON, not the table")
+    p.add_argument(
+        "--record-rate",
+        type=float,
+        metavar="HZ",
+        default=None,
+        help="rows per second in the .rrd, dividing 1/timestep (default: every physics step); "
+        "metrics always use every step",
+    )
     prog = p.add_mutually_exclusive_group()
     prog.add_argument(
         "--progress",
@@ -221,7 +277,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     loaded = []
     for path in files:
         try:
-            loaded.append((path, load_scenario(path, overrides)))
+            loaded.append(
+                (path, with_record_rate(load_scenario(path, overrides), args.record_rate))
+            )
         except Exception as exc:
             batch.fail(path.name, exc)
     duplicates = _duplicate_names(loaded)
@@ -256,23 +314,26 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     # 3. Run every scenario; one failure (bad input found late, a controller that raises, a
     # failed write) is reported and the batch goes on.
+    # The .rrd is streamed during the run, so a failed write (OSError: full disk, permissions)
+    # surfaces from _simulate too. SIGINT/SIGTERM stop the run at its next chunk: its
+    # temporaries are removed, the previous outputs stay, the batch stops (exit 130/143).
+    from quadmj.outputs import stop_signals
+
     results = []
-    for path, sc in ready:
-        try:
-            result = _simulate(sc, path.name, overrides, args.progress)
-        except Exception as exc:
-            batch.fail(path.name, exc, context=path.name)
-            continue
-        if out is not None:
+    with stop_signals() as stop:
+        for path, sc in ready:
             try:
-                write_outputs(result, out)
-            except Exception as exc:  # OSError: full disk, permissions, ...
+                result = _simulate(sc, path.name, overrides, args.progress, out=out, interrupt=stop)
+            except OSError as exc:
                 batch.fail(path.name, exc, context=f"{path.name}: writing to --out {out}")
                 continue
-        results.append(result)
-        batch.done(path.name, result.exit_code)
-        if result.termination.early:
-            print(f"{path.name}: stopped early: {result.message}", file=sys.stderr)
+            except Exception as exc:
+                batch.fail(path.name, exc, context=path.name)
+                continue
+            results.append(result)
+            batch.done(path.name, result.exit_code)
+            if result.termination.early:
+                print(f"{path.name}: stopped early: {result.message}", file=sys.stderr)
 
     if results:
         if args.json:

@@ -225,6 +225,8 @@ class Scenario:
       timestep: physics step [s].
       control_period: controller update period [s], an integer multiple of ``timestep``.
       control_substeps: derived: ``control_period / timestep``.
+      record_rate: rows per second in the ``.rrd`` [Hz], dividing the physics rate
+        ``1 / timestep``; None (default): every physics step. Metrics always use every step.
       seed: seed of every random stream in the run.
       plant: the simulated vehicle.
       sensors: the sensor error models.
@@ -246,6 +248,7 @@ class Scenario:
     timestep: float = 0.001
     control_period: float
     control_substeps: int = field(default=1, metadata=_DERIVED)
+    record_rate: float | None = None
     seed: int = 0
     plant: PlantConfig
     sensors: SensorsConfig = field(default_factory=SensorsConfig)
@@ -772,6 +775,14 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
             f"{control_period:g} s is not an integer multiple (>= 1) of timestep {dt:g} s",
             ["timestep"],
         )
+    record_rate = _optional_number(doc.get("record_rate"), "record_rate", lo=0.0, lo_open=True)
+    if record_rate is not None and (_steps(1.0 / record_rate, dt) or 0) < 1:
+        raise _CrossError(
+            "record_rate",
+            f"{record_rate:g} Hz does not divide the physics rate 1/timestep = {1 / dt:g} Hz; "
+            f"use 1/(n*timestep) Hz, e.g. {1 / dt:g}, {1 / (10 * dt):g}, {1 / (100 * dt):g}",
+            ["timestep"],
+        )
     seed = _integer(_get(doc, Scenario, "seed"), "seed", lo=0)
 
     plant = _plant(_mapping(doc.get("plant"), "plant"), base_dir)
@@ -797,6 +808,7 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
         timestep=dt,
         control_period=control_period,
         control_substeps=substeps,
+        record_rate=record_rate,
         seed=seed,
         plant=plant,
         sensors=sensors,

@@ -23,10 +23,10 @@ import math
 import struct
 import sys
 import time
-from collections.abc import MutableMapping, Sequence
+from collections.abc import Callable, Mapping, MutableMapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import mujoco
 import numpy as np
@@ -37,7 +37,8 @@ from quadmj.controllers.base import Controller, VehicleParams
 from quadmj.disturbances import build_disturbances
 from quadmj.episode import Episode
 from quadmj.errors import ConfigError, InitialStateError
-from quadmj.metrics import compute_metrics, evaluate_thresholds
+from quadmj.metrics import OnlineMetrics, evaluate_thresholds
+from quadmj.outputs import RunInterrupted
 from quadmj.plant import Plant, apply_overrides, load_spec, mujoco_warnings, vehicle_params
 from quadmj.rotations import euler_from_quat, quat_from_euler
 from quadmj.scenario import Scenario
@@ -285,36 +286,98 @@ def build(scenario: Scenario, models: ModelCache | None = None) -> Setup:
     return Setup(scenario, plant, nominal, controller, trajectory, disturbances, sensors, quat)
 
 
-class _ProgressBar:
-    """A one-line progress bar on stderr, shown once a run has taken more than ~2 s of wall
-    time (or at once when forced), and only when stderr is a terminal."""
+CHUNK_ROWS = 4096
+"""Rows the run loop fills before it hands them to its sinks (recording, metrics, episode)."""
 
-    WIDTH = 30
 
-    def __init__(self, total_s: float, force: bool):
-        self.total_s = total_s
-        self.shown = force
-        self.t0 = time.perf_counter()
+class Sink(Protocol):
+    """Receives the rows of a run, chunk by chunk, while it runs (see :func:`run`)."""
 
-    def update(self, t: float) -> None:
-        if not self.shown and time.perf_counter() - self.t0 < 2.0:
-            return
-        self.shown = True
-        frac = min(t / self.total_s, 1.0) if self.total_s > 0 else 1.0
-        n = int(frac * self.WIDTH)
-        sys.stderr.write(f"\r  [{'#' * n}{'.' * (self.WIDTH - n)}] {t:7.2f}/{self.total_s:.2f} s")
-        sys.stderr.flush()
+    def write(self, start: int, t: np.ndarray, series: Mapping[str, np.ndarray]) -> None:
+        """Rows ``start .. start + len(t) - 1``: times [s] and the series of an Episode.
 
-    def close(self) -> None:
-        if self.shown:
-            sys.stderr.write("\r" + " " * (self.WIDTH + 40) + "\r")
-            sys.stderr.flush()
+        The arrays are views into the loop's buffer, valid only during the call: copy what
+        must outlive it.
+        """
+
+
+class EpisodeSink:
+    """Keeps every chunk, to assemble the in-memory :class:`Episode` at the end."""
+
+    def __init__(self) -> None:
+        self.parts: dict[str, list[np.ndarray]] = {}
+
+    def write(self, start: int, t: np.ndarray, series: Mapping[str, np.ndarray]) -> None:
+        for key, value in series.items():
+            self.parts.setdefault(key, []).append(np.array(value))
+
+    def episode(self, name: str, n: int, dt: float, empty: Mapping[str, np.ndarray], meta):
+        t = np.arange(n, dtype=float) * dt
+        if not self.parts:
+            return Episode(name, t, dict(empty), meta)
+        series = {k: v[0] if len(v) == 1 else np.concatenate(v) for k, v in self.parts.items()}
+        return Episode(name, t, series, meta)
+
+
+def _progress_bar(total_s: float, progress: bool | None, name: str) -> Any:
+    """A tqdm bar on stderr (simulated seconds), shown at once when ``progress`` is True, after
+    about 2 s of wall time when None, never when False or when stderr is not a terminal."""
+    if progress is False or not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total_s,
+        desc=f"  {name}",
+        unit="s",
+        delay=0.0 if progress else 2.0,
+        leave=False,
+        mininterval=0.5,
+        bar_format="{desc}: {percentage:3.0f}%|{bar:30}| {n:.2f}/{total:.2f} s sim "
+        "[{elapsed}<{remaining}]",
+    )
+
+
+def record_every(scenario: Scenario, record_rate: float | None) -> int:
+    """Physics steps per recorded row for a recording rate [Hz] (None: every step).
+
+    Raises:
+      ConfigError: the rate does not divide the physics rate 1/timestep.
+    """
+    if record_rate is None:
+        return 1
+    dt = scenario.timestep
+    rate = float(record_rate)
+    every = round(1.0 / (rate * dt)) if rate > 0 and math.isfinite(rate) else 0
+    if every < 1 or abs(every * rate * dt - 1.0) > 1e-9:
+        raise ConfigError(
+            "record_rate",
+            f"{rate:g} Hz does not divide the physics rate 1/timestep = {1 / dt:g} Hz; use "
+            f"1/(n*timestep) Hz, e.g. {1 / dt:g}, {1 / (10 * dt):g}, {1 / (100 * dt):g}",
+        )
+    return every
 
 
 def run(
-    scenario: Scenario, progress: bool | None = None, *, models: ModelCache | None = None
+    scenario: Scenario,
+    progress: bool | None = None,
+    *,
+    models: ModelCache | None = None,
+    keep_episode: bool = True,
+    recording: str | Path | None = None,
+    record_rate: float | None = None,
+    sinks: Sequence[Sink] = (),
+    interrupt: Callable[[], int | None] | None = None,
+    chunk_rows: int = CHUNK_ROWS,
+    run_id: str | None = None,
 ) -> Result:
     """Runs a scenario to completion or to an early stop and scores it.
+
+    The loop fills a buffer of ``chunk_rows`` rows and hands each full chunk (and the last,
+    partial one) to its sinks: the online metrics (:class:`quadmj.metrics.OnlineMetrics`,
+    identical to :func:`quadmj.metrics.compute_metrics` of the whole episode), the ``.rrd``
+    writer when ``recording`` is given, the in-memory episode when ``keep_episode``, and
+    ``sinks``. Memory then does not depend on the duration unless the episode is kept.
 
     Args:
       scenario: a validated scenario (``quadmj.scenario.load_scenario``).
@@ -322,9 +385,21 @@ def run(
         shows it once the run has taken about two seconds. Only when stderr is a terminal.
       models: optional cache of compiled models, reused across runs (see
         :func:`compile_models`); None compiles afresh.
+      keep_episode: keep every row in ``Result.episode`` (the Python API's default). False:
+        ``Result.episode`` has the meta but no rows.
+      recording: write the ``.rrd`` to this path during the run (the file is removed if the run
+        raises or is interrupted; renaming it into place is the caller's, see quadmj.outputs).
+      record_rate: rows per second in the recording [Hz]; default ``scenario.record_rate``
+        (None: every physics step). Metrics always use every step.
+      sinks: more receivers of the chunks (:class:`Sink`).
+      interrupt: polled once per chunk; a signal number stops the run with
+        :class:`RunInterrupted`.
+      chunk_rows: rows per chunk.
+      run_id: stored as ``meta["run_id"]`` (the CLI's id of the output pair, quadmj.outputs).
 
     Raises:
       ConfigError, InitialStateError: bad input found while building (nothing has run yet).
+      RunInterrupted: ``interrupt`` asked to stop.
     """
     t_start = time.perf_counter()
     setup = build(scenario, models)
@@ -339,6 +414,9 @@ def run(
     dt = sc.timestep
     n_steps = round(sc.duration / dt)
     sub = sc.control_substeps
+    if record_rate is None:
+        record_rate = getattr(sc, "record_rate", None)
+    every = record_every(sc, record_rate)
     init = sc.initial
     plant.reset(init.position, setup.initial_quaternion, init.velocity, init.angular_velocity)
     d = plant.data
@@ -349,16 +427,61 @@ def run(
     if oracle_on:
         ctrl.observe_oracle(Oracle(tuple(d.qvel[va : va + 3].tolist())))
     ctrl.reset(meas, ref)
-    startup_s = time.perf_counter() - t_start
 
     # Row buffer: row i of the episode is packed straight from the step's floats into one
-    # preallocated float64 array (columns: _ROW_LAYOUT, then the controller's signals), so the
-    # loop keeps no per-step Python objects alive and the episode needs no conversion at the end.
+    # preallocated float64 chunk (columns: _ROW_LAYOUT, then the controller's signals), so the
+    # loop keeps no per-step Python objects alive; a full chunk goes to the sinks and is reused.
     width = _ROW_WIDTH + sum(ctrl.signal_sizes)
-    rows = np.empty((n_steps, width))
+    chunk = max(1, min(int(chunk_rows), n_steps))
+    rows = np.empty((chunk, width))
     pack_row = struct.Struct(f"{width}d").pack_into
     row_bytes = 8 * width
+    meta = _episode_meta(setup)
+    if run_id is not None:
+        meta["run_id"] = run_id
+    empty = _chunk_series(setup, np.zeros((0, width)))
+    online = OnlineMetrics(
+        traj.path.step_times,
+        traj.yaw_law.step_times,
+        sub,
+        plant.vehicle.mass * plant.vehicle.gravity / 4.0,
+    )
+    keeper = EpisodeSink() if keep_episode else None
+    writer = None
+    if recording is not None:
+        from quadmj.recording.vehicle import pose_stride
+        from quadmj.recording.writer import RecordingWriter
+
+        shapes = {k: v.shape[1:] for k, v in _chunk_series(setup, np.zeros((1, width))).items()}
+        writer = RecordingWriter(
+            Path(recording),
+            sc.name,
+            meta,
+            shapes,
+            plant.model,
+            empty=n_steps == 0,
+            every=every,
+            pose_stride=pose_stride(dt, every),
+            thrust_reference=meta["hover_force_n"],
+        )
+    outputs: list[Any] = [s for s in (keeper, writer, *sinks) if s is not None]
+    startup_s = time.perf_counter() - t_start
+
     ticks_ns: list[int] = []
+    sink_ns = 0
+
+    def flush(start: int, m: int) -> None:
+        nonlocal sink_ns
+        t0 = time.perf_counter_ns()
+        t = np.arange(start, start + m, dtype=float) * dt
+        series = _chunk_series(setup, rows[:m])
+        online.add(start, t, series)
+        online.add_ticks(ticks_ns)
+        ticks_ns.clear()
+        for out in outputs:
+            out.write(start, t, series)
+        sink_ns += time.perf_counter_ns() - t0
+
     fly = sc.termination.fly_away_m
     fly2 = fly * fly
     ground = sc.termination.ground_z
@@ -369,12 +492,9 @@ def run(
     cmd = (0.0, 0.0, 0.0, 0.0)
     sig: tuple = ()
     reason = Termination.COMPLETED
-    bar = (
-        _ProgressBar(sc.duration, force=bool(progress))
-        if progress is not False and sys.stderr.isatty()
-        else None
-    )
+    bar = _progress_bar(sc.duration, progress, sc.name)
     perf = time.perf_counter_ns
+    tick = ticks_ns.append
     # Resolved once: bound methods and views into MjData (its buffers never move).
     sample, measure, update, signals = traj.sample, sens.measure, ctrl.update, ctrl.signals
     set_controls, step = plant.set_controls, plant.step
@@ -384,93 +504,112 @@ def run(
     pos = qpos.tolist()  # x_i's position and attitude, read once per step
     t_loop = time.perf_counter()
     i = 0
-    with mujoco_warnings() as warned:
-        try:
-            for i in range(n_steps):
-                t = i * dt
-                vel = qvel.tolist()
-                if i:
-                    ref = sample(t)
-                    meas = measure(i, t, sensordata)
-                if i % sub == 0:
-                    if oracle_on:
-                        ctrl.observe_oracle(Oracle((vel[0], vel[1], vel[2])))
-                    t0 = perf()
-                    cmd = update(meas, ref)
-                    ticks_ns.append(perf() - t0)
-                    sig = signals()
-                if not dist_zero:  # otherwise xfrc_applied stays zero from the reset
-                    force, torque = dist.sample(t)
-                    plant.set_disturbance(force, torque)
-                set_controls(cmd)
-                pack_row(
-                    rows,  # type: ignore[arg-type]  # an ndarray is a writable buffer
-                    i * row_bytes,
-                    *pos,
-                    *vel,
-                    *ref.position,
-                    *ref.velocity,
-                    *ref.acceleration,
-                    ref.yaw,
-                    *meas.position,
-                    *meas.specific_force,
-                    *meas.angular_rate,
-                    *meas.quaternion,
-                    *cmd,
-                    *plant.forces,
-                    *force,
-                    *torque,
-                    *plant.gyro_torque,
-                    *sig,
-                )
-                if check_barrier and ctrl.barrier_crossed():
-                    reason = Termination.BARRIER_CROSSED
+    start = 0
+    try:
+        with mujoco_warnings() as warned:
+            try:
+                while start < n_steps:
+                    end = min(start + chunk, n_steps)
+                    for i in range(start, end):
+                        t = i * dt
+                        vel = qvel.tolist()
+                        if i:
+                            ref = sample(t)
+                            meas = measure(i, t, sensordata)
+                        if i % sub == 0:
+                            if oracle_on:
+                                ctrl.observe_oracle(Oracle((vel[0], vel[1], vel[2])))
+                            t0 = perf()
+                            cmd = update(meas, ref)
+                            tick(perf() - t0)
+                            sig = signals()
+                        if not dist_zero:  # otherwise xfrc_applied stays zero from the reset
+                            force, torque = dist.sample(t)
+                            plant.set_disturbance(force, torque)
+                        set_controls(cmd)
+                        pack_row(
+                            rows,  # type: ignore[arg-type]  # an ndarray is a writable buffer
+                            (i - start) * row_bytes,
+                            *pos,
+                            *vel,
+                            *ref.position,
+                            *ref.velocity,
+                            *ref.acceleration,
+                            ref.yaw,
+                            *meas.position,
+                            *meas.specific_force,
+                            *meas.angular_rate,
+                            *meas.quaternion,
+                            *cmd,
+                            *plant.forces,
+                            *force,
+                            *torque,
+                            *plant.gyro_torque,
+                            *sig,
+                        )
+                        if check_barrier and ctrl.barrier_crossed():
+                            reason = Termination.BARRIER_CROSSED
+                            break
+                        step()
+                        pos = qpos.tolist()
+                        stop = state_termination(
+                            plant, pos, ref.position, fly2, ground, bool(warned)
+                        )
+                        if stop is not None:
+                            reason = stop
+                            break
+                        if bar is not None and i % 2000 == 0:
+                            bar.update(t - bar.n)
+                    else:  # a full chunk (or the last one): to the sinks
+                        flush(start, end - start)
+                        start = end
+                        if interrupt is not None and (signum := interrupt()):
+                            raise RunInterrupted(signum, start * dt)
+                        continue
+                    flush(start, i + 1 - start)  # stopped early: every row so far
                     break
-                step()
-                pos = qpos.tolist()
-                stop = state_termination(plant, pos, ref.position, fly2, ground, bool(warned))
-                if stop is not None:
-                    reason = stop
-                    break
-                if bar is not None and i % 2000 == 0:
-                    bar.update(t)
-        except struct.error as exc:
-            # a value of the row is not a float, or the controller's signals have the wrong size
-            raise ValueError(
-                f"step {i}: cannot record the row ({exc}); controller '{ctrl.name}' must return "
-                f"{sum(ctrl.signal_sizes)} floats from signals() (signal_sizes) and 4 from update()"
-            ) from exc
-    wall_s = time.perf_counter() - t_loop
-    if bar is not None:
-        bar.close()
-    n_rows = i + 1 if n_steps else 0  # every iteration records its row before it can stop
-    sim_time = n_rows * dt
-    episode = _episode(setup, rows[:n_rows])
-    episode.meta.update(
-        {
-            "simulated_time_s": sim_time,
-            "control_substeps": sub,  # the controller ticked at rows 0, sub, 2 sub, ...
-            "termination": {"reason": reason.value, "message": _MESSAGES[reason]},
-        }
-    )
-    metrics = compute_metrics(
-        episode,
-        position_steps=traj.path.step_times,
-        yaw_steps=traj.yaw_law.step_times,
-        tick_ns=np.asarray(ticks_ns),
-        wall_s=wall_s,
-        hover_force=plant.vehicle.mass * plant.vehicle.gravity / 4.0,
-        uses_velocity=ctrl.uses_velocity,
-    )
-    checks = evaluate_thresholds(metrics, sc.thresholds)
-    violations = [c for c in checks if not c["passed"]]
-    msg = _MESSAGES[reason]
-    if reason.early:
-        msg = f"{msg} at t = {sim_time:.3f} s"
-    if warned:
-        msg = f"{msg} (MuJoCo: {warned[0].strip()})"
-    episode.meta["metrics"] = metrics
-    episode.meta["termination"]["message"] = msg
+            except struct.error as exc:
+                # a value of the row is not a float, or the controller's signals have the wrong
+                # size
+                raise ValueError(
+                    f"step {i}: cannot record the row ({exc}); controller '{ctrl.name}' must "
+                    f"return {sum(ctrl.signal_sizes)} floats from signals() (signal_sizes) and 4 "
+                    "from update()"
+                ) from exc
+        wall_s = time.perf_counter() - t_loop - sink_ns / 1e9
+        if bar is not None:
+            bar.close()
+            bar = None
+        n_rows = i + 1 if n_steps else 0  # every iteration records its row before it can stop
+        sim_time = n_rows * dt
+        metrics = online.result(sim_time, wall_s, ctrl.uses_velocity)
+        checks = evaluate_thresholds(metrics, sc.thresholds)
+        violations = [c for c in checks if not c["passed"]]
+        msg = _MESSAGES[reason]
+        if reason.early:
+            msg = f"{msg} at t = {sim_time:.3f} s"
+        if warned:
+            msg = f"{msg} (MuJoCo: {warned[0].strip()})"
+        meta.update(
+            {
+                "simulated_time_s": sim_time,
+                "control_substeps": sub,  # the controller ticked at rows 0, sub, 2 sub, ...
+                "termination": {"reason": reason.value, "message": msg},
+                "metrics": metrics,
+            }
+        )
+        if writer is not None:
+            writer.close(meta)
+    except BaseException:
+        if bar is not None:
+            bar.close()
+        if writer is not None:
+            writer.abort()
+        raise
+    if keeper is not None:
+        episode = keeper.episode(sc.name, n_rows, dt, empty, meta)
+    else:
+        episode = Episode(sc.name, np.zeros(0), {}, meta)
     return Result(
         sc, episode, metrics, checks, reason, msg, wall_s, startup_s, violations, plant.model
     )
@@ -499,14 +638,12 @@ _ROW_LAYOUT: tuple[tuple[str, int], ...] = (
 _ROW_WIDTH = sum(k for _, k in _ROW_LAYOUT)
 
 
-def _episode(setup: Setup, rows: np.ndarray) -> Episode:
-    """The episode of a run from its row buffer (n rows of ``_ROW_LAYOUT`` + signals)."""
-    sc = setup.scenario
+def _chunk_series(setup: Setup, rows: np.ndarray) -> dict[str, np.ndarray]:
+    """The episode series of a chunk of the row buffer (n rows of ``_ROW_LAYOUT`` + signals),
+    derived series included. Row by row, so chunks concatenate to the whole episode's series."""
     plant = setup.plant
     ctrl = setup.controller
     n = rows.shape[0]
-    dt = sc.timestep
-    t = np.arange(n, dtype=float) * dt
     col: dict[str, np.ndarray] = {}
     c = 0
     for key, k in _ROW_LAYOUT:
@@ -539,20 +676,39 @@ def _episode(setup: Setup, rows: np.ndarray) -> Episode:
             # V_p (CONTROL_SPEC 4.4) = kinetic part from ground truth + the controller's potential
             de = s["truth/velocity"] - s["reference/velocity"]
             s["controller/V_p"] = 0.5 * np.sum(de**2, axis=1) + s["controller/V_p_potential"]
+    return s
+
+
+def _episode_meta(setup: Setup) -> dict[str, Any]:
+    """The episode's meta known before the run (the run adds its end and metrics)."""
+    sc = setup.scenario
+    ctrl = setup.controller
+    vh = setup.plant.vehicle
     meta: dict[str, Any] = {
         "scenario": sc.to_dict(),
         "seed": sc.seed,
         "controller": ctrl.name,
         "uses_velocity": ctrl.uses_velocity,
         "versions": versions(),
-        "timestep": dt,
+        "timestep": sc.timestep,
         "rotor_speed_limits": [vh.rotor_speed_min, vh.rotor_speed_max],
         "hover_force_n": vh.mass * vh.gravity / 4.0,
     }
     if ctrl.has_barrier:
         g = ctrl.gains
         meta["barrier_widths"] = {"roll": g.get("kb_phi"), "pitch": g.get("kb_theta")}
-    return Episode(sc.name, t, s, meta)
+    return meta
 
 
-__all__ = ["InitialStateError", "Result", "Termination", "build", "run"]
+__all__ = [
+    "CHUNK_ROWS",
+    "EpisodeSink",
+    "InitialStateError",
+    "Result",
+    "RunInterrupted",
+    "Sink",
+    "Termination",
+    "build",
+    "record_every",
+    "run",
+]

@@ -121,16 +121,18 @@ def test_no_traceback_without_debug(capsys, tmp_path, monkeypatch, exc, code, li
 
 
 def test_a_failed_write_exits_3_and_the_batch_goes_on(capsys, tmp_path, monkeypatch):
+    from quadmj.recording.writer import RecordingWriter
+
     batch = scenario_dir(tmp_path, "hover_yaw", "step_x")
-    real = run.write_outputs
-
-    def write(result, out):
-        if result.scenario.name == "hover_yaw":
-            raise OSError(errno.ENOSPC, "No space left on device", str(out / "hover_yaw.rrd"))
-        return real(result, out)
-
-    monkeypatch.setattr(run, "write_outputs", write)
     out = tmp_path / "out"
+    real = RecordingWriter.write
+
+    def write(self, start, t, series):  # the .rrd is streamed: the disk fills during the run
+        if self.name == "hover_yaw":
+            raise OSError(errno.ENOSPC, "No space left on device", str(out / "hover_yaw.rrd"))
+        return real(self, start, t, series)
+
+    monkeypatch.setattr(RecordingWriter, "write", write)
     code, err, stdout = cli(capsys, batch, *SHORT, "--out", out)
     assert code == 3
     assert err == [
@@ -138,6 +140,8 @@ def test_a_failed_write_exits_3_and_the_batch_goes_on(capsys, tmp_path, monkeypa
         "No space left on device"
     ]
     assert (out / "step_x.metrics.json").exists() and (out / "step_x.rrd").exists()
+    assert not (out / "hover_yaw.rrd").exists() and not (out / "hover_yaw.metrics.json").exists()
+    assert not list(out.glob(".*.tmp"))  # no temporaries left behind
     assert "1 of 2 scenarios ran; not run: hover_yaw.yaml (3)" in stdout
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
@@ -427,14 +428,17 @@ def test_capsule_starts_at_one_end(written, model):
 
 
 def _temporal(path: Path, entity: str):
+    """The temporal rows of an entity, over all its chunks, sorted by time (the writer streams:
+    an entity spans several chunks)."""
     chunks = [c for c in chunks_by_entity(path)[entity] if not c.is_static]
-    batches = [c.to_record_batch() for c in chunks]
-    return batches
+    tables = [pa.Table.from_batches([c.to_record_batch()]) for c in chunks]
+    table = pa.concat_tables(tables, promote_options="default")
+    return table.sort_by("sim_time")
 
 
 def test_body_pose_follows_truth_decimated(written):
     path, episode = written
-    (batch,) = _temporal(path, "world/quadrotor")
+    batch = _temporal(path, "world/quadrotor")
     ns = batch.column("sim_time").cast("int64").to_numpy()
     idx = np.rint(ns / 1e6).astype(int)  # dt = 1 ms
     assert idx[0] == 0 and idx[-1] == len(episode) - 1
@@ -454,7 +458,7 @@ def test_thrust_arrows_at_rotor_sites_scaled_by_force(written, model):
     sites = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"r{i}") for i in range(1, 5)]
     np.testing.assert_allclose(origins, data.site_xpos[sites], atol=1e-6)
 
-    (batch,) = _temporal(path, "world/quadrotor/thrust")
+    batch = _temporal(path, "world/quadrotor/thrust")
     vectors = batch.column("Arrows3D:vectors").to_pylist()
     assert all(len(row) == 4 for row in vectors)
     v = np.array(vectors)  # (M, 4, 3)

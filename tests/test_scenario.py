@@ -693,8 +693,8 @@ def test_to_dict_round_trip(tmp_path: Path, scene: Path) -> None:
     d = s.to_dict()
     assert json.loads(json.dumps(d)) == d  # plain JSON types only
     assert list(d) == [
-        "name", "description", "duration", "timestep", "control_period", "seed", "plant",
-        "sensors", "disturbances", "initial", "reference", "controller", "termination",
+        "name", "description", "duration", "timestep", "control_period", "record_rate", "seed",
+        "plant", "sensors", "disturbances", "initial", "reference", "controller", "termination",
         "thresholds",
     ]  # fmt: skip
     assert d["plant"]["model"] == str(scene.resolve())

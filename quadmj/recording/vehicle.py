@@ -3,6 +3,7 @@ the thrust arrows at the rotor sites and the actual and desired paths (``world/.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -187,97 +188,158 @@ class _Vehicle:
         self.rotor_axis = np.array(axis, dtype=np.float64).reshape(-1, 3)
 
 
-def _decimation(t: np.ndarray) -> np.ndarray:
-    n = t.shape[0]
-    if n <= 1:
-        return np.arange(n)
-    dt = float(np.median(np.diff(t)))
+def pose_stride(dt: float, every: int = 1) -> int:
+    """Rows between two poses of the 3D scene: about 1 / ``POSE_RATE_HZ`` at a row spacing of
+    ``dt`` [s], rounded up to a multiple of ``every`` (the rows a decimated recording keeps)."""
     stride = max(1, round((1.0 / POSE_RATE_HZ) / dt)) if dt > 0 else 1
-    idx = np.arange(0, n, stride)
-    if idx[-1] != n - 1:
-        idx = np.append(idx, n - 1)
-    return idx
+    return every * -(-stride // every)
 
 
-def _send_scene(
-    rec: rr.RecordingStream,
-    t: np.ndarray,
-    series: Mapping[str, np.ndarray],
-    vehicle: _Vehicle | None,
-) -> None:
-    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    v = vehicle or _Vehicle()
-    rec.log("world/quadrotor/axes", rr.TransformAxes3D(0.5 * v.size), static=True)
-    for leaf, arch in v.geoms:
-        rec.log(f"world/quadrotor/{leaf}", arch, static=True)
+class SceneWriter:
+    """The 3D scene (``world/...``), written chunk by chunk while a run streams.
 
-    n = t.shape[0]
-    if n == 0:
-        return
-    idx = _decimation(t)
-    pos = series.get("truth/position")
-    quat = series.get("truth/quaternion")
-    # A diverged run may end in inf/NaN states: draw only the finite poses.
-    for arr in (pos, quat):
-        if arr is not None and arr.ndim == 2:
+    At construction: the view coordinates, the body axes and the vehicle's geoms (static). Each
+    :meth:`write` sends the pose and the thrust arrows of the rows whose index is a multiple of
+    ``stride`` (finite poses only: a diverged run may end in inf/NaN states). :meth:`close` adds
+    the last row (so the scene ends where the run ended) and the actual and desired paths as
+    static line strips (the only part kept until the end: one point per pose).
+
+    Args:
+      rec: the recording stream.
+      vehicle: the drawing read from the model, or None (body axes only).
+      shapes: series key -> trailing shape (which series the chunks will carry).
+      stride: rows between two poses (:func:`pose_stride`).
+      thrust_reference: the thrust [N] that gets an arrow of half an arm (``hover_force_n`` in
+        a run); None: the median thrust of the first chunk's poses.
+    """
+
+    def __init__(
+        self,
+        rec: rr.RecordingStream,
+        vehicle: _Vehicle | None,
+        shapes: Mapping[str, tuple[int, ...]],
+        stride: int,
+        thrust_reference: float | None = None,
+    ):
+        self.rec = rec
+        self.v = v = vehicle or _Vehicle()
+        self.stride = max(1, int(stride))
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        rec.log("world/quadrotor/axes", rr.TransformAxes3D(0.5 * v.size), static=True)
+        for leaf, arch in v.geoms:
+            rec.log(f"world/quadrotor/{leaf}", arch, static=True)
+        self.pos_key = "truth/position" if shapes.get("truth/position") == (3,) else None
+        self.quat_key = "truth/quaternion" if shapes.get("truth/quaternion") == (4,) else None
+        self.ref_key = "reference/position" if shapes.get("reference/position") == (3,) else None
+        self.filters = [
+            k for k in ("truth/position", "truth/quaternion") if len(shapes.get(k, ())) == 1
+        ]
+        k = v.rotor_pos.shape[0]
+        force = "rotor/force" if "rotor/force" in shapes else "rotor/command"
+        self.force_key = force if k and shapes.get(force) == (k,) else None
+        self.sat_key = "rotor/saturated" if "rotor/saturated" in shapes else None
+        self.scale: float | None = None
+        self.thrust_reference = thrust_reference
+        self.actual: list[np.ndarray] = []
+        self.desired: list[np.ndarray] = []
+        self.poses = 0
+        self.last: tuple[int, np.ndarray, dict[str, np.ndarray]] | None = None
+        if self.force_key is not None:
+            rec.log(
+                "world/quadrotor/thrust",
+                rr.Arrows3D.from_fields(origins=v.rotor_pos, radii=[0.006] * k),
+                static=True,
+            )
+            if self.sat_key is None:
+                rec.log(
+                    "world/quadrotor/thrust",
+                    rr.Arrows3D.from_fields(colors=[_THRUST_COLOR]),
+                    static=True,
+                )
+
+    def write(self, rows: np.ndarray, t: np.ndarray, series: Mapping[str, np.ndarray]) -> None:
+        """Rows with global indices ``rows`` (increasing), their times and series."""
+        if rows.size == 0:
+            return
+        sel = np.nonzero(rows % self.stride == 0)[0]
+        self._send(sel, t, series)
+        self.last = (int(rows[-1]), t[-1:].copy(), {k: v[-1:].copy() for k, v in series.items()})
+
+    def close(self) -> None:
+        """Sends the last row (when it was not a pose row) and the paths."""
+        rec = self.rec
+        if self.last is not None and self.last[0] % self.stride:
+            _, t, series = self.last
+            self._send(np.zeros(1, dtype=np.int64), t, series)
+        if not self.poses:
+            return
+        if self.pos_key is not None:
+            rec.log(
+                "world/path/actual",
+                rr.LineStrips3D(
+                    [np.concatenate(self.actual)], colors=[_ACTUAL_PATH_COLOR], radii=[0.004]
+                ),
+                static=True,
+            )
+        if self.ref_key is not None:
+            rec.log(
+                "world/path/desired",
+                rr.LineStrips3D(
+                    [np.concatenate(self.desired)], colors=[_DESIRED_PATH_COLOR], radii=[0.003]
+                ),
+                static=True,
+            )
+        if self.scale is not None:
+            rec.send_property(
+                _THRUST_PROPERTY, rr.AnyValues(metres_per_newton=_arrow_scalar(self.scale))
+            )
+
+    def _send(self, sel: np.ndarray, t: np.ndarray, series: Mapping[str, np.ndarray]) -> None:
+        rec, v = self.rec, self.v
+        if sel.size == 0:
+            return
+        if self.ref_key is not None:  # the desired path has its own finite filter
+            ref = series[self.ref_key][sel]
+            self.desired.append(ref[np.all(np.isfinite(ref), axis=1)])
+        idx = sel
+        for key in self.filters:
+            arr = series[key]
             idx = idx[np.all(np.isfinite(arr[idx]), axis=1)]
-    if idx.size == 0:
-        return
-    times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(t[idx]))
-    if pos is not None and pos.shape[1:] == (3,):
-        p = pos[idx]
-        if quat is not None and quat.shape[1:] == (4,):
-            q = quat[idx]
-            norm = np.linalg.norm(q, axis=1, keepdims=True)
-            q = np.where(norm > 0, q / np.where(norm > 0, norm, 1), [1.0, 0, 0, 0])
-            # truth/position and truth/quaternion are the free joint's qpos: the pose of the
-            # vehicle body frame, in which the geoms are expressed (CoM = body origin in quadmj).
-            cols = rr.Transform3D.columns(translation=p, quaternion=_wxyz_to_xyzw(q))
-        else:
-            cols = rr.Transform3D.columns(translation=p)
-        rec.send_columns("world/quadrotor", indexes=[times], columns=cols)
-        rec.log(
-            "world/path/actual",
-            rr.LineStrips3D([pos[idx]], colors=[_ACTUAL_PATH_COLOR], radii=[0.004]),
-            static=True,
-        )
-    ref = series.get("reference/position")
-    if ref is not None and ref.shape[1:] == (3,):
-        ridx = _decimation(t)
-        ridx = ridx[np.all(np.isfinite(ref[ridx]), axis=1)]
-        rec.log(
-            "world/path/desired",
-            rr.LineStrips3D([ref[ridx]], colors=[_DESIRED_PATH_COLOR], radii=[0.003]),
-            static=True,
-        )
-
-    force = series.get("rotor/force", series.get("rotor/command"))
-    k = v.rotor_pos.shape[0]
-    if force is not None and k and force.ndim == 2 and force.shape[1] == k:
-        f = np.nan_to_num(force[idx], nan=0.0, posinf=0.0, neginf=0.0)
-        hover = float(np.median(np.abs(f))) or float(np.max(np.abs(f))) or 1.0
-        scale = 0.5 * v.size / hover  # a rotor at the median thrust gets an arrow of half an arm
-        vectors = (f[:, :, None] * scale) * v.rotor_axis[None, :, :]
-        rec.log(
-            "world/quadrotor/thrust",
-            rr.Arrows3D.from_fields(origins=v.rotor_pos, radii=[0.006] * k),
-            static=True,
-        )
+        if idx.size == 0:
+            return
+        self.poses += idx.size
+        times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(t[idx]))
+        if self.pos_key is not None:
+            p = series[self.pos_key][idx]
+            if self.quat_key is not None:
+                q = series[self.quat_key][idx]
+                norm = np.linalg.norm(q, axis=1, keepdims=True)
+                q = np.where(norm > 0, q / np.where(norm > 0, norm, 1), [1.0, 0, 0, 0])
+                # truth/position and truth/quaternion are the free joint's qpos: the pose of the
+                # vehicle body frame, in which the geoms are expressed (CoM = body origin).
+                cols = rr.Transform3D.columns(translation=p, quaternion=_wxyz_to_xyzw(q))
+            else:
+                cols = rr.Transform3D.columns(translation=p)
+            rec.send_columns("world/quadrotor", indexes=[times], columns=cols)
+            self.actual.append(p)
+        if self.force_key is None:
+            return
+        k = v.rotor_pos.shape[0]
+        f = np.nan_to_num(series[self.force_key][idx], nan=0.0, posinf=0.0, neginf=0.0)
+        if self.scale is None:
+            hover = self.thrust_reference
+            if not hover or not math.isfinite(hover):
+                hover = float(np.median(np.abs(f))) or float(np.max(np.abs(f))) or 1.0
+            self.scale = 0.5 * v.size / hover  # the reference thrust: an arrow of half an arm
+        vectors = (f[:, :, None] * self.scale) * v.rotor_axis[None, :, :]
         columns = [
             *rr.Arrows3D.columns(vectors=vectors.reshape(-1, 3)).partition(np.full(len(idx), k))
         ]
-        sat = series.get("rotor/saturated")
-        if sat is not None:
-            flag = sat.reshape(n, -1)[idx].any(axis=1)
+        if self.sat_key is not None:
+            sat = series[self.sat_key]
+            flag = sat.reshape(sat.shape[0], -1)[idx].any(axis=1)
             colors = np.where(
                 np.repeat(flag, k)[:, None], _THRUST_SATURATED_COLOR, _THRUST_COLOR
             ).astype(np.uint8)
             columns += [*rr.Arrows3D.columns(colors=colors).partition(np.full(len(idx), k))]
-        else:
-            rec.log(
-                "world/quadrotor/thrust",
-                rr.Arrows3D.from_fields(colors=[_THRUST_COLOR]),
-                static=True,
-            )
         rec.send_columns("world/quadrotor/thrust", indexes=[times], columns=columns)
-        rec.send_property(_THRUST_PROPERTY, rr.AnyValues(metres_per_newton=_arrow_scalar(scale)))

@@ -29,10 +29,10 @@ from quadmj.recording._format import (
     _safe_name,
     _unique,
 )
-from quadmj.recording.blueprint import build_blueprint, shapes_of
+from quadmj.recording.blueprint import build_blueprint
 from quadmj.recording.review import ReviewWriter
 from quadmj.recording.style import series_lines
-from quadmj.recording.vehicle import _send_scene, _Vehicle
+from quadmj.recording.vehicle import SceneWriter, _Vehicle, pose_stride
 
 
 def recording_id_for(name: str, seed: Any) -> str:
@@ -44,6 +44,17 @@ def recording_id_for(name: str, seed: Any) -> str:
     return str(uuid.uuid5(_NAMESPACE, f"{name}\x00{seed!r}"))
 
 
+CHUNK_ROWS = 4096
+"""Rows per ``send_columns`` call when :func:`write_recording` writes an in-memory episode."""
+
+
+def temporary_path(path: Path) -> Path:
+    """A unique temporary name beside ``path`` (``.<name>.<pid>.<uuid>.tmp``): concurrent
+    writers of the same destination never share a file, and a reader globbing ``*.rrd`` or
+    ``*.metrics.json`` never sees it."""
+    return path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:12]}.tmp")
+
+
 def write_recording(
     path: Path,
     episode: Episode,
@@ -53,9 +64,12 @@ def write_recording(
 ) -> None:
     """Write ``episode`` to a Rerun ``.rrd`` file with a default blueprint.
 
-    The file is written next to ``path`` under a temporary name and renamed into place when
-    complete, so ``path`` is either the old file or a complete new one. Works for any number of
-    rows, including an early-stopped run with one row and an empty episode (metadata only).
+    The file is written next to ``path`` under a unique temporary name
+    (:func:`temporary_path`) and renamed into place when complete, so ``path`` is either the old
+    file or a complete new one, also when several processes write it at once (the last rename
+    wins). Works for any number of rows, including an early-stopped run with one row and an
+    empty episode (metadata only). The rows go through :class:`RecordingWriter` in chunks of
+    :data:`CHUNK_ROWS`, as during a run.
 
     Args:
       path: destination, conventionally ``runs/<scenario>.rrd``. Parent directories are created.
@@ -74,43 +88,192 @@ def write_recording(
     n = t.shape[0]
     series = _validated_series(episode, n)
     meta = dict(episode.meta)
-
-    if recording_id is None:
-        seed = meta.get("seed")
-        if seed is None and isinstance(meta.get("scenario"), Mapping):
-            seed = meta["scenario"].get("seed")
-        recording_id = recording_id_for(episode.name, seed)
-
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-    if not rr.is_enabled(rec):
-        raise RuntimeError(
-            f"cannot write {path}: Rerun logging is disabled (RERUN={os.environ.get('RERUN')!r})"
-        )
-
+    shapes = {key: tuple(arr.shape[1:]) for key, arr in series.items()}
+    dt = float(np.median(np.diff(t))) if n > 1 else 0.0
+    stride = pose_stride(dt)
     path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(path.name + ".partial")
-    vehicle = _Vehicle.from_model(model) if model is not None else None
-    shapes = shapes_of(series) if n else {}
-    blueprint = build_blueprint(episode.name, shapes, meta)
-    review = ReviewWriter(episode.name, shapes, meta)
+    partial = temporary_path(path)
+    writer = RecordingWriter(
+        partial,
+        episode.name,
+        meta,
+        shapes,
+        model,
+        recording_id=recording_id,
+        empty=n == 0,
+        pose_stride=stride,
+        thrust_reference=_median_thrust(series, model, n, stride),
+    )
     try:
-        rec.save(partial, default_blueprint=blueprint)
-        rec.send_recording_name(episode.name)
-        _send_properties(rec, meta, series)
-        if n:
-            times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(t))
-            _send_scalar_series(rec, times, series)
-            review.open(rec)
-            review.add(rec, 0, t, series)
-            review.close(rec, meta)
-        _send_scene(rec, t, series, vehicle)
-        rec.flush()
+        for start in range(0, n, CHUNK_ROWS):
+            stop = start + CHUNK_ROWS
+            writer.write(start, t[start:stop], {k: v[start:stop] for k, v in series.items()})
+        writer.close(meta)
     except BaseException:
-        rec.disconnect()
-        partial.unlink(missing_ok=True)
+        writer.abort()
         raise
-    rec.disconnect()  # flushes and closes the file (with its footer)
     os.replace(partial, path)
+
+
+def _median_thrust(
+    series: Mapping[str, np.ndarray], model: mujoco.MjModel | None, n: int, stride: int
+) -> float | None:
+    """The median rotor thrust over the finite poses of the scene (the arrow scale's thrust)."""
+    if model is None or n == 0:
+        return None
+    idx = np.arange(0, n, stride)
+    if idx[-1] != n - 1:
+        idx = np.append(idx, n - 1)
+    for key in ("truth/position", "truth/quaternion"):
+        arr = series.get(key)
+        if arr is not None and arr.ndim == 2:
+            idx = idx[np.all(np.isfinite(arr[idx]), axis=1)]
+    force = series.get("rotor/force", series.get("rotor/command"))
+    if force is None or force.ndim != 2 or idx.size == 0:
+        return None
+    f = np.nan_to_num(force[idx], nan=0.0, posinf=0.0, neginf=0.0)
+    return float(np.median(np.abs(f))) or float(np.max(np.abs(f))) or None
+
+
+class RecordingWriter:
+    """A ``.rrd`` written while the run goes: open, :meth:`write` chunks of rows, :meth:`close`.
+
+    The file holds what :func:`write_recording` of the whole episode would (see the package
+    docstring); only the chunking of the data inside the file differs. Memory stays bounded:
+    each chunk goes to the file with one ``send_columns`` per series; only the 3D paths (one
+    point per pose, :data:`~quadmj.recording.POSE_RATE_HZ`) and the last row are kept.
+
+    Args:
+      path: the file to write (the caller renames it into place: see :mod:`quadmj.outputs`).
+      name: the recording name (the scenario name).
+      meta: the episode's meta as known at the start (seed, barrier widths, rotor limits, used
+        for the id and the blueprint); the final meta is given to :meth:`close`.
+      shapes: series key -> trailing shape, in the episode's order (``()`` for an (N,) series).
+      model: the compiled model, for drawing the vehicle (None: body axes only).
+      recording_id: override of :func:`recording_id_for`.
+      empty: the episode will have no rows (the blueprint then shows no plots).
+      every: keep the rows whose index is a multiple of ``every`` (and the last row): a
+        decimated recording (``record_rate``); 1 keeps every row.
+      pose_stride: rows between two poses of the 3D scene (a multiple of ``every``).
+      thrust_reference: the thrust drawn as an arrow of half an arm [N] (None: median of the
+        first chunk).
+
+    Raises:
+      ValueError: a reserved or invalid series key. RuntimeError: Rerun logging is disabled.
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        name: str,
+        meta: Mapping[str, Any],
+        shapes: Mapping[str, tuple[int, ...]],
+        model: mujoco.MjModel | None = None,
+        *,
+        recording_id: str | None = None,
+        empty: bool = False,
+        every: int = 1,
+        pose_stride: int = 10,
+        thrust_reference: float | None = None,
+    ):
+        for key in shapes:
+            if not key or key.startswith("/") or key.startswith(_RESERVED_PREFIXES):
+                raise ValueError(f"series key {key!r} is reserved or not a relative entity path")
+        self.path = Path(path)
+        self.name = name
+        self.shapes = dict(shapes)
+        self.meta = meta
+        self.every = max(1, int(every))
+        if recording_id is None:
+            seed = meta.get("seed")
+            if seed is None and isinstance(meta.get("scenario"), Mapping):
+                seed = meta["scenario"].get("seed")
+            recording_id = recording_id_for(name, seed)
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
+        if not rr.is_enabled(rec):
+            raise RuntimeError(
+                f"cannot write {path}: Rerun logging is disabled "
+                f"(RERUN={os.environ.get('RERUN')!r})"
+            )
+        self.rec = rec
+        view_shapes = {} if empty else self.shapes
+        rec.save(self.path, default_blueprint=build_blueprint(name, view_shapes, meta))
+        self.review = ReviewWriter(name, view_shapes, meta)
+        self._open = True
+        try:
+            rec.send_recording_name(name)
+            vehicle = _Vehicle.from_model(model) if model is not None else None
+            self.scene = SceneWriter(
+                rec, vehicle, self.shapes, max(self.every, pose_stride), thrust_reference
+            )
+        except BaseException:
+            self.abort()
+            raise
+        self.velocity_error = shapes.get("truth/velocity") == (3,) and shapes.get(
+            "reference/velocity"
+        ) == (3,)
+        self.rows = 0
+        self.t_first: float | None = None
+        self.last_sent = -1
+        self.last: tuple[int, np.ndarray, dict[str, np.ndarray]] | None = None
+
+    def write(self, start: int, t: np.ndarray, series: Mapping[str, np.ndarray]) -> None:
+        """Rows ``start .. start + len(t) - 1``: their times [s] and series (keys of ``shapes``)."""
+        m = t.shape[0]
+        if m == 0:
+            return
+        rows = np.arange(start, start + m)
+        if self.every > 1:
+            first = (-start) % self.every
+            sel = slice(first, m, self.every)
+            self._send(rows[sel], t[sel], {k: v[sel] for k, v in series.items()})
+        else:
+            self._send(rows, t, series)
+        self.last = (start + m - 1, t[-1:].copy(), {k: v[-1:].copy() for k, v in series.items()})
+        self.rows = start + m
+
+    def _send(self, rows: np.ndarray, t: np.ndarray, series: Mapping[str, np.ndarray]) -> None:
+        if rows.size == 0:
+            return
+        rec = self.rec
+        if self.t_first is None:
+            self.t_first = float(t[0])
+            for key, shape in self.shapes.items():
+                rec.log(key, series_lines(key, int(np.prod(shape)) if shape else 1), static=True)
+            self.review.open(rec)
+        times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(t))
+        for key in self.shapes:
+            arr = np.asarray(series[key], dtype=np.float64)
+            flat = arr.reshape(arr.shape[0], -1)
+            rec.send_columns(key, indexes=[times], columns=_scalar_columns(flat))
+        self.review.add(rec, int(rows[0]), t, series)
+        self.scene.write(rows, t, series)
+        self.last_sent = int(rows[-1])
+
+    def close(self, meta: Mapping[str, Any]) -> None:
+        """Finishes the file: the last row, the constant bounds, the properties of ``meta``."""
+        try:
+            if self.last is not None and self.last[0] != self.last_sent:
+                row, t, series = self.last
+                self._send(np.array([row]), t, series)
+            self.scene.close()
+            self.review.close(self.rec, meta)
+            _send_properties(self.rec, meta, self.shapes)
+            self.rec.flush()
+        except BaseException:
+            self.abort()
+            raise
+        self.rec.disconnect()  # flushes and closes the file (with its footer)
+        self._open = False
+
+    def abort(self) -> None:
+        """Stops writing and removes the file (idempotent)."""
+        if self._open:
+            self._open = False
+            try:
+                self.rec.disconnect()
+            finally:
+                self.path.unlink(missing_ok=True)
 
 
 def _validated_series(episode: Episode, n: int) -> dict[str, np.ndarray]:
@@ -128,15 +291,6 @@ def _validated_series(episode: Episode, n: int) -> dict[str, np.ndarray]:
     return out
 
 
-def _send_scalar_series(
-    rec: rr.RecordingStream, times: rr.TimeColumn, series: Mapping[str, np.ndarray]
-) -> None:
-    for key, arr in series.items():
-        flat = arr.reshape(arr.shape[0], -1)
-        rec.log(key, series_lines(key, flat.shape[1]), static=True)
-        rec.send_columns(key, indexes=[times], columns=_scalar_columns(flat))
-
-
 def _scalar_columns(flat: np.ndarray) -> Any:
     n, k = flat.shape
     return rr.Scalars.columns(scalars=np.ascontiguousarray(flat).reshape(-1)).partition(
@@ -148,7 +302,7 @@ def _scalar_columns(flat: np.ndarray) -> Any:
 
 
 def _send_properties(
-    rec: rr.RecordingStream, meta: Mapping[str, Any], series: Mapping[str, np.ndarray]
+    rec: rr.RecordingStream, meta: Mapping[str, Any], shapes: Mapping[str, tuple[int, ...]]
 ) -> None:
     encodings: dict[str, list[str]] = {}
     used: set[str] = {_LAYOUT_PROPERTY, _THRUST_PROPERTY}
@@ -176,7 +330,7 @@ def _send_properties(
         "time": {"timeline": TIMELINE, "unit": "ns", "rounding": "nearest"},
         "meta": encodings,
         "meta_order": [str(k) for k in meta],
-        "series": {key: list(arr.shape[1:]) for key, arr in series.items()},
+        "series": {key: list(shape) for key, shape in shapes.items()},
         "writer": {"quadmj": __version__, "rerun": rr.__version__, "mujoco": mujoco.__version__},
     }
     rec.send_property(_LAYOUT_PROPERTY, rr.AnyValues(json=_arrow_scalar(json.dumps(layout))))
