@@ -1,0 +1,169 @@
+"""Live viewing: the recording stream also goes to a Rerun viewer while the run goes on.
+
+``quadmj SCENARIO --spawn`` starts a viewer (the one that ships with rerun-sdk) and
+``quadmj SCENARIO --connect [ADDR]`` streams to a viewer or a ``rerun --serve-grpc`` server that is
+already running. Either way the ``.rrd`` file is still written: the stream gets two sinks, the file
+and the gRPC connection, and the same default blueprint goes to both
+(``RecordingStream.set_sinks(FileSink, GrpcSink, default_blueprint=...)``), so the live view is
+laid out exactly like the file.
+
+``ADDR`` is a gRPC URL (``rerun+http://127.0.0.1:9876/proxy``; schemes ``rerun://``,
+``rerun+http://``, ``rerun+https://``, path ``/proxy``), ``HOST:PORT``, or a port.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import re
+import shutil
+import socket
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import rerun as rr
+
+from quadmj.errors import ConfigError
+
+__all__ = ["DEFAULT_PORT", "LiveView", "grpc_url", "live_view", "open_sinks", "spawn_viewer"]
+
+DEFAULT_PORT = 9876
+"""Rerun's default gRPC port (viewer and server)."""
+
+CONNECT_TIMEOUT_S = 2.0
+"""How long the pre-flight check waits for the viewer's port to accept a connection."""
+
+_URL = re.compile(r"^(rerun|rerun\+http|rerun\+https)://(\[[^\]]+\]|[^/:\s]+)(?::(\d+))?/proxy$")
+_HOST_PORT = re.compile(r"^(\[[^\]]+\]|[^/:\s]+):(\d+)$")
+
+
+@dataclass(frozen=True)
+class LiveView:
+    """Where the live stream goes.
+
+    Attributes:
+      url: the gRPC URL of the viewer or server.
+      spawned: quadmj started that viewer (``--spawn``).
+    """
+
+    url: str
+    spawned: bool = False
+
+    @property
+    def host_port(self) -> tuple[str, int]:
+        m = _URL.match(self.url)
+        assert m is not None  # built by grpc_url
+        default = 443 if m.group(1) == "rerun+https" else DEFAULT_PORT
+        return m.group(2).strip("[]"), int(m.group(3) or default)
+
+
+def grpc_url(addr: str | int | None) -> str:
+    """The gRPC URL for ``--connect ADDR`` (see the module docstring); None: the default viewer.
+
+    Raises:
+      ConfigError: (key ``--connect``) not a URL, HOST:PORT or port.
+    """
+    if addr is None or (isinstance(addr, str) and addr.strip() == ""):
+        return f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
+    text = str(addr).strip()
+    if text.isdigit():
+        port = int(text)
+        if not 0 < port < 65536:
+            raise ConfigError("--connect", f"port {port} out of range 1..65535")
+        return f"rerun+http://127.0.0.1:{port}/proxy"
+    m = _HOST_PORT.match(text)
+    if m:
+        return f"rerun+http://{m.group(1)}:{int(m.group(2))}/proxy"
+    if _URL.match(text):
+        return text
+    raise ConfigError(
+        "--connect",
+        f"expected a gRPC URL like rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy, HOST:PORT or a "
+        f"port, got {text!r}",
+    )
+
+
+def _reachable(host: str, port: int, timeout: float = CONNECT_TIMEOUT_S) -> bool:
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            return True
+    except OSError:
+        return False
+
+
+def _rerun_executable() -> str | None:
+    """The viewer binary: ``rerun`` on PATH, else the one inside the rerun-sdk package."""
+    found = shutil.which("rerun")
+    if found:
+        return found
+    spec = importlib.util.find_spec("rerun_cli")  # rerun-sdk's CLI package ships the binary
+    if spec is None or spec.origin is None:
+        return None
+    exe = Path(spec.origin).parent / "rerun"
+    return str(exe) if exe.is_file() and os.access(exe, os.X_OK) else None
+
+
+def spawn_viewer(port: int = DEFAULT_PORT) -> LiveView:
+    """Starts a Rerun viewer listening on ``port`` (or reuses one already listening there).
+
+    Raises:
+      ConnectionError: no viewer executable, or the viewer did not start listening.
+    """
+    exe = _rerun_executable()
+    if exe is None:
+        raise ConnectionError("--spawn: no Rerun viewer executable (rerun) found")
+    view = LiveView(f"rerun+http://127.0.0.1:{port}/proxy", spawned=True)
+    if not _reachable("127.0.0.1", port, timeout=0.2):
+        rr.spawn(port=port, connect=False, executable_path=exe)  # returns once it listens
+    if not _reachable("127.0.0.1", port):
+        raise ConnectionError(f"--spawn: the Rerun viewer did not start listening on port {port}")
+    return view
+
+
+def live_view(spawn: bool, connect: str | None, connect_given: bool) -> LiveView | None:
+    """The live target of the command-line flags ``--spawn`` / ``--connect [ADDR]`` (None: off).
+
+    ``--connect`` is checked before the run: nothing listening there is an environment problem
+    (``ConnectionError``), reported before any simulation time is spent.
+
+    Raises:
+      ConfigError: a malformed address. ConnectionError: nothing listens at the address.
+    """
+    if spawn:
+        return spawn_viewer(DEFAULT_PORT if connect is None else _port_of(grpc_url(connect)))
+    if not connect_given:
+        return None
+    view = LiveView(grpc_url(connect))
+    host, port = view.host_port
+    if not _reachable(host, port):
+        raise ConnectionError(f"--connect: no Rerun viewer or server is listening at {view.url}")
+    return view
+
+
+def _port_of(url: str) -> int:
+    return LiveView(url).host_port[1]
+
+
+def open_sinks(rec: rr.RecordingStream, path: Path, blueprint: Any, live: LiveView | None) -> None:
+    """Points ``rec`` at the ``.rrd`` file and, when live, also at the viewer (same blueprint)."""
+    if live is None:
+        rec.save(path, default_blueprint=blueprint)
+        return
+    rec.set_sinks(rr.FileSink(str(path)), rr.GrpcSink(live.url), default_blueprint=blueprint)
+
+
+def flush(rec: rr.RecordingStream, live: LiveView | None) -> None:
+    """Flushes ``rec``; a live viewer that went away is a warning, not a lost ``.rrd``.
+
+    The file sink has received everything when the gRPC sink fails to flush (checked in
+    ``tests/test_live.py``), so the run's recording is complete either way.
+    """
+    if live is None:
+        rec.flush()
+        return
+    try:
+        rec.flush(timeout_sec=10.0)
+    except RuntimeError as exc:  # the gRPC sink could not deliver (viewer closed, network)
+        print(f"warning: live view {live.url}: {exc}; the .rrd file is complete", file=sys.stderr)
