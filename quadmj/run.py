@@ -107,12 +107,16 @@ def run_one(
     out: Path | None,
     progress: bool | None,
     record_rate: float | None = None,
+    live=None,
 ):
-    """Loads, runs, records and writes one scenario; returns its Result (raises on bad input)."""
+    """Loads, runs, records and writes one scenario; returns its Result (raises on bad input).
+
+    ``live``: a :class:`quadmj.recording.live.LiveView` to stream the recording to (needs ``out``).
+    """
     from quadmj.scenario import load_scenario
 
     scenario = with_record_rate(load_scenario(path, overrides), record_rate)
-    return _simulate(scenario, path.name, overrides, progress, out=out)
+    return _simulate(scenario, path.name, overrides, progress, out=out, live=live)
 
 
 def with_record_rate(scenario, record_rate: float | None):
@@ -140,9 +144,11 @@ def _simulate(
     *,
     out: Path | None = None,
     interrupt=None,
+    live=None,
 ):
     """Runs a scenario without keeping its episode; with ``out``, streams the ``.rrd`` and moves
-    both outputs into place at the end (nothing is written when the run fails or is stopped)."""
+    both outputs into place at the end (nothing is written when the run fails or is stopped);
+    with ``live`` also to a Rerun viewer as it goes (--spawn / --connect)."""
     from quadmj.outputs import RunInterrupted, RunOutputs
     from quadmj.plant import ModelError
     from quadmj.simulate import run
@@ -158,6 +164,7 @@ def _simulate(
                 recording=outputs.rrd_tmp,
                 interrupt=interrupt,
                 run_id=outputs.run_id,
+                live=live,
             )
             if interrupt is not None and (signum := interrupt()):
                 raise RunInterrupted(signum, result.metrics.get("simulated_time_s"))
@@ -220,6 +227,23 @@ def build_parser() -> argparse.ArgumentParser:
     )
     prog.add_argument(
         "--no-progress", dest="progress", action="store_false", help="never show the progress bar"
+    )
+    view = p.add_mutually_exclusive_group()
+    view.add_argument(
+        "--spawn",
+        action="store_true",
+        help="start a Rerun viewer (or use the one on port 9876) and stream the run into it as it"
+        " goes; the .rrd is still written",
+    )
+    view.add_argument(
+        "--connect",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="ADDR",
+        help="stream the run as it goes to a running Rerun viewer or 'rerun --serve-grpc' server:"
+        " a gRPC URL, HOST:PORT or a port (default rerun+http://127.0.0.1:9876/proxy); the .rrd"
+        " is still written",
     )
     p.add_argument("--version", action="version", version=f"quadmj {__version__}")
     _cli.add_debug_flag(p)
@@ -312,6 +336,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             [sc for _, sc in ready], [p.name for p, _ in ready], out, in_memory=False
         )
 
+    # Live viewing: the viewer is started (--spawn) or found listening (--connect) before any run.
+    live = None
+    if ready and (args.spawn or args.connect is not None):
+        if out is None:
+            raise ConfigError(
+                "--spawn" if args.spawn else "--connect",
+                "live viewing streams the recording; drop --no-record",
+            )
+        from quadmj.recording.live import live_view
+
+        live = live_view(args.spawn, args.connect or None, args.connect is not None)
+
     # 3. Run every scenario; one failure (bad input found late, a controller that raises, a
     # failed write) is reported and the batch goes on.
     # The .rrd is streamed during the run, so a failed write (OSError: full disk, permissions)
@@ -323,7 +359,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     with stop_signals() as stop:
         for path, sc in ready:
             try:
-                result = _simulate(sc, path.name, overrides, args.progress, out=out, interrupt=stop)
+                result = _simulate(
+                    sc, path.name, overrides, args.progress, out=out, interrupt=stop, live=live
+                )
             except OSError as exc:
                 batch.fail(path.name, exc, context=f"{path.name}: writing to --out {out}")
                 continue

@@ -26,7 +26,7 @@ import time
 from collections.abc import Callable, Mapping, MutableMapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import mujoco
 import numpy as np
@@ -45,6 +45,9 @@ from quadmj.scenario import Scenario
 from quadmj.sensors import SensorLayer
 from quadmj.trajectories import build_trajectory
 from quadmj.types import Oracle
+
+if TYPE_CHECKING:  # rerun is imported only when a run records
+    from quadmj.recording.live import LiveView
 
 
 class Termination(enum.Enum):
@@ -370,6 +373,7 @@ def run(
     interrupt: Callable[[], int | None] | None = None,
     chunk_rows: int = CHUNK_ROWS,
     run_id: str | None = None,
+    live: LiveView | None = None,
 ) -> Result:
     """Runs a scenario to completion or to an early stop and scores it.
 
@@ -396,6 +400,8 @@ def run(
         :class:`RunInterrupted`.
       chunk_rows: rows per chunk.
       run_id: stored as ``meta["run_id"]`` (the CLI's id of the output pair, quadmj.outputs).
+      live: with ``recording``, also stream the recording to this Rerun viewer as the run goes
+        (:mod:`quadmj.recording.live`; the CLI's ``--spawn`` / ``--connect``).
 
     Raises:
       ConfigError, InitialStateError: bad input found while building (nothing has run yet).
@@ -463,6 +469,7 @@ def run(
             every=every,
             pose_stride=pose_stride(dt, every),
             thrust_reference=meta["hover_force_n"],
+            live=live,
         )
     outputs: list[Any] = [s for s in (keeper, writer, *sinks) if s is not None]
     startup_s = time.perf_counter() - t_start

@@ -157,3 +157,87 @@ def test_a_viewer_that_goes_away_leaves_the_file_complete(server, tmp_path, caps
     live.flush(rec, view)  # a warning at most, never an exception
     rec.disconnect()
     assert len(_rows(RrdReader(path), "/a/b")) == 200
+
+
+# ------------------------------------------------------------------------------------------------
+# The command line: quadmj SCENARIO --connect / --spawn
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "quadmj.run", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=180,
+        check=False,
+    )
+
+
+def _scalar_entities(reader: RrdReader) -> dict[str, np.ndarray]:
+    names = {c.entity_path for c in reader.stream() if not c.is_static}
+    out = {}
+    for name in sorted(names):
+        if name.startswith(("/truth/", "/measurement/", "/reference/")):
+            rows = _rows(reader, name)
+            if rows.size:
+                out[name] = rows
+    return out
+
+
+def test_connect_streams_the_run_as_the_file_has_it(server, tmp_path):
+    proc = _cli(
+        "step_x", "--set", "duration=0.3", "--connect", server.url, "--out", "out", cwd=tmp_path
+    )
+    assert proc.returncode in (0, 1), proc.stderr
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RerunWarning)
+        sent = RrdReader(tmp_path / "out" / "step_x.rrd")
+    got = server.received()
+    a, b = _scalar_entities(sent), _scalar_entities(got)
+    assert "/truth/position" in a and a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(b[key], a[key], err_msg=key)
+    assert [r.recording_id for r in got.recordings()] == [r.recording_id for r in sent.recordings()]
+    assert len(got.blueprints()) == 1 == len(sent.blueprints())  # the same default blueprint
+
+
+def test_connect_to_nothing_fails_before_the_run(tmp_path):
+    port = _free_port()
+    proc = _cli("step_x", "--connect", str(port), "--out", "out", cwd=tmp_path)
+    assert proc.returncode == 3
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"127.0.0.1:{port}" in lines[0], proc.stderr
+    assert not (tmp_path / "out" / "step_x.rrd").exists()
+    bad = _cli("step_x", "--connect", "http://x:1", "--out", "out", cwd=tmp_path)
+    assert bad.returncode == 2 and "--connect" in bad.stderr
+    norec = _cli("step_x", "--spawn", "--no-record", cwd=tmp_path)
+    assert norec.returncode == 2 and "drop --no-record" in norec.stderr
+
+
+def test_spawn_starts_a_viewer_then_streams_to_it(server, tmp_path, monkeypatch):
+    """--spawn: the viewer process is replaced by the test's server (no display here)."""
+    from quadmj import run as cli
+
+    calls = []
+
+    def fake_spawn(port, connect, executable_path):
+        calls.append((port, connect, executable_path))
+
+    monkeypatch.setattr(live, "DEFAULT_PORT", server.port)
+    monkeypatch.setattr(live.rr, "spawn", fake_spawn)
+    monkeypatch.setattr(live, "_reachable", _reachable_after(calls, live._reachable))
+    code = cli.main(["step_x", "--set", "duration=0.2", "--spawn", "--out", str(tmp_path / "o")])
+    assert code in (0, 1)
+    assert calls and calls[0][0] == server.port and calls[0][1] is False and calls[0][2]
+    got = _scalar_entities(server.received())
+    assert "/truth/position" in got and len(got["/truth/position"]) == 200
+
+
+def _reachable_after(calls, real):
+    """Reports the port closed until the (fake) spawn has been called, then asks for real."""
+
+    def reachable(host, port, timeout=live.CONNECT_TIMEOUT_S):
+        return bool(calls) and real(host, port, timeout)
+
+    return reachable

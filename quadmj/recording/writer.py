@@ -30,6 +30,7 @@ from quadmj.recording._format import (
     _unique,
 )
 from quadmj.recording.blueprint import build_blueprint
+from quadmj.recording.live import LiveView, flush, open_sinks
 from quadmj.recording.review import ReviewWriter
 from quadmj.recording.style import series_lines
 from quadmj.recording.vehicle import SceneWriter, _Vehicle, pose_stride
@@ -157,6 +158,8 @@ class RecordingWriter:
       pose_stride: rows between two poses of the 3D scene (a multiple of ``every``).
       thrust_reference: the thrust drawn as an arrow of half an arm [N] (None: median of the
         first chunk).
+      live: also stream to this viewer as the rows come (``--spawn`` / ``--connect``); the file
+        is written all the same.
 
     Raises:
       ValueError: a reserved or invalid series key. RuntimeError: Rerun logging is disabled.
@@ -175,6 +178,7 @@ class RecordingWriter:
         every: int = 1,
         pose_stride: int = 10,
         thrust_reference: float | None = None,
+        live: LiveView | None = None,
     ):
         for key in shapes:
             if not key or key.startswith("/") or key.startswith(_RESERVED_PREFIXES):
@@ -197,7 +201,9 @@ class RecordingWriter:
             )
         self.rec = rec
         view_shapes = {} if empty else self.shapes
-        rec.save(self.path, default_blueprint=build_blueprint(name, view_shapes, meta))
+        # the file, and with ``live`` a viewer too: one stream, one blueprint (recording.live)
+        self.live = live
+        open_sinks(rec, self.path, build_blueprint(name, view_shapes, meta), live)
         self.review = ReviewWriter(name, view_shapes, meta)
         self._open = True
         try:
@@ -259,7 +265,7 @@ class RecordingWriter:
             self.scene.close()
             self.review.close(self.rec, meta)
             _send_properties(self.rec, meta, self.shapes)
-            self.rec.flush()
+            flush(self.rec, self.live)
         except BaseException:
             self.abort()
             raise
