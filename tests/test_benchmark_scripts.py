@@ -32,3 +32,20 @@ def test_perf_quick_runs_and_reports_every_part(tmp_path):
     } <= set(doc["parts"])
     assert doc["termination"] == "completed"
     assert "startup" in doc and "target" in doc
+
+
+def test_memory_quick_runs(tmp_path):
+    out = tmp_path / "memory.json"
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "memory.py"), "--durations", "1", "--rates",
+         "full", "100", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(out.read_text())
+    assert [r["record_rate"] for r in rows] == ["full", "100"]
+    assert all(r["peak_rss_mb"] > 0 and r["exit_code"] in (0, 1) for r in rows)
+    assert rows[1]["rrd_mb"] < rows[0]["rrd_mb"]  # the decimated file is smaller

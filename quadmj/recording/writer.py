@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import re
@@ -271,6 +272,11 @@ class RecordingWriter:
             raise
         self.rec.disconnect()  # flushes and closes the file (with its footer)
         self._open = False
+        try:
+            _verify(self.path)
+        except BaseException:
+            self.path.unlink(missing_ok=True)
+            raise
 
     def abort(self) -> None:
         """Stops writing and removes the file (idempotent)."""
@@ -280,6 +286,28 @@ class RecordingWriter:
                 self.rec.disconnect()
             finally:
                 self.path.unlink(missing_ok=True)
+
+
+def _verify(path: Path) -> None:
+    """Checks that the closed file reads back (its footer and frames are complete): Rerun writes
+    on a background thread and does not raise on a failed write (e.g. a full disk).
+
+    Raises:
+      OSError: the file is incomplete or unreadable.
+    """
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            if RrdReader(path).recordings():
+                return
+        problem = "it holds no recording"
+    except Exception as exc:  # rerun raises its own error types
+        problem = " ".join(str(exc).split())
+    raise OSError(errno.EIO, f"the recording did not read back ({problem})", str(path))
 
 
 def _validated_series(episode: Episode, n: int) -> dict[str, np.ndarray]:
