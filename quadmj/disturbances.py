@@ -37,7 +37,16 @@ from typing import Any
 
 import numpy as np
 
-from quadmj._checks import _check_keys, _fmt, _mapping, _number, _to_float, _vec3
+from quadmj._checks import (
+    _check_keys,
+    _expected,
+    _fmt,
+    _mapping,
+    _missing,
+    _number,
+    _to_float,
+    _vec3,
+)
 from quadmj.errors import ConfigError
 from quadmj.types import Vec3
 
@@ -509,11 +518,9 @@ def build_disturbances(
                 raise ConfigError(prefix, f"expected a mapping with a 'type', got {_fmt(item)}")
             kind = item.get("type")
             if kind is None:
-                raise ConfigError(f"{prefix}.type", f"missing required key; valid types: {valid}")
+                raise _missing(f"{prefix}.type", f"one of {valid}")
             if not isinstance(kind, str) or kind not in DISTURBANCE_TYPES:
-                raise ConfigError(
-                    f"{prefix}.type", f"unknown disturbance type {_fmt(kind)}; valid types: {valid}"
-                )
+                raise _expected(f"{prefix}.type", f"one of {valid}", kind)
             if name == "torque" and kind in _FORCE_ONLY:
                 raise ConfigError(f"{prefix}.type", f"{kind} is only valid under 'force'")
             out.append(DISTURBANCE_TYPES[kind].from_params(item, prefix, dt, rng))

@@ -11,7 +11,7 @@ class ConfigError(ValueError):
 
     Args:
       key: dotted key path inside the document, e.g. ``controller.gains.kp``.
-      message: what is wrong, e.g. ``expected 3 positive numbers, got [-1, 2]``.
+      message: what is wrong, e.g. ``expected 3 numbers > 0, got [-1, 2]``.
       source: the file the key comes from (``--set`` for command-line overrides), filled in by the
         loader if the raiser does not know it.
     """

@@ -8,7 +8,7 @@ stop, and the pass/fail thresholds. The schema, with units and defaults, is docu
 Every problem with a scenario raises :class:`~quadmj.errors.ConfigError` whose ``str()`` is one
 line, ``<file name>: <dotted key path>: <problem>``::
 
-    hover.yaml: controller.gains.kp: expected 3 positive numbers, got [-1, 2]
+    hover.yaml: controller.gains.kp: expected 3 numbers > 0 (or one number for all), got [-1, 2]
     --set: duraton: unknown key; valid keys: name, description, duration, ...
 
 Typical use::
@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import importlib
 import math
-import numbers
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import MISSING, dataclass, field, fields
@@ -32,6 +31,20 @@ from typing import Any
 import numpy as np
 import yaml
 
+from quadmj._checks import boolean as _boolean
+from quadmj._checks import check_keys as _check_keys
+from quadmj._checks import choice as _choice
+from quadmj._checks import expected as _expected
+from quadmj._checks import integer as _integer
+from quadmj._checks import is_number as _is_number
+from quadmj._checks import join as _join
+from quadmj._checks import mapping as _mapping
+from quadmj._checks import missing as _missing
+from quadmj._checks import number as _number
+from quadmj._checks import optional_number as _optional_number
+from quadmj._checks import show as _show
+from quadmj._checks import string as _string
+from quadmj._checks import vec3 as _vec3
 from quadmj._yaml import FileProblem, parse_yaml, read_regular_file, regular_file_problem
 from quadmj.errors import ConfigError
 from quadmj.resources import default_scene
@@ -525,158 +538,12 @@ def _set_component(node: dict[str, Any], parts: Sequence[str], index: int, value
 # --------------------------------------------------------------------------------------------
 
 
-def _show(value: Any, limit: int = 60) -> str:
-    """``value`` as YAML-ish text on one line, e.g. ``[-1, 2]``, ``'abc'``, ``null``."""
-    text = _render(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _render(value: Any) -> str:
-    if value is None:
-        return "null"
-    if isinstance(value, bool | np.bool_):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return repr(value)
-    if isinstance(value, np.generic):
-        return _render(value.item())
-    if isinstance(value, np.ndarray):
-        return _render(value.tolist())
-    if isinstance(value, Mapping):
-        return "{" + ", ".join(f"{_render(k)}: {_render(v)}" for k, v in value.items()) + "}"
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_render(v) for v in value) + "]"
-    return repr(value)
-
-
-def _join(prefix: str, key: Any) -> str:
-    return f"{prefix}.{key}" if prefix else str(key)
-
-
-def _is_number(value: Any) -> bool:
-    return (
-        isinstance(value, numbers.Real)
-        and not isinstance(value, bool | np.bool_)
-        and math.isfinite(value)
-    )
-
-
-def _range_text(
-    lo: float | None, hi: float | None, lo_open: bool, hi_open: bool, noun: str = "a number"
-) -> str:
-    if lo is not None and hi is not None:
-        return f"{noun} in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
-    if lo is not None:
-        return f"{noun} {'>' if lo_open else '>='} {lo:g}"
-    if hi is not None:
-        return f"{noun} {'<' if hi_open else '<='} {hi:g}"
-    return noun
-
-
-def _number(
-    value: Any,
-    key: str,
-    *,
-    lo: float | None = None,
-    hi: float | None = None,
-    lo_open: bool = False,
-    hi_open: bool = False,
-) -> float:
-    ok = _is_number(value)
-    if ok:
-        v = float(value)
-        if lo is not None and (v <= lo if lo_open else v < lo):
-            ok = False
-        if hi is not None and (v >= hi if hi_open else v > hi):
-            ok = False
-    if not ok:
-        raise ConfigError(
-            key, f"expected {_range_text(lo, hi, lo_open, hi_open)}, got {_show(value)}"
-        )
-    return float(value)
-
-
-def _optional_number(value: Any, key: str, **limits: Any) -> float | None:
-    if value is None:
-        return None
-    try:
-        return _number(value, key, **limits)
-    except ConfigError as err:
-        raise ConfigError(key, err.message.replace("expected ", "expected null or ", 1)) from None
-
-
 def _positive_scale(value: Any, key: str) -> float:
     return _number(value, key, lo=0.0, hi=SCALE_MAX, lo_open=True)
 
 
-def _integer(value: Any, key: str, *, lo: int = 0) -> int:
-    if (
-        isinstance(value, numbers.Integral)
-        and not isinstance(value, bool | np.bool_)
-        and int(value) >= lo
-    ):
-        return int(value)
-    raise ConfigError(
-        key, f"expected {_range_text(lo, None, False, False, 'an integer')}, got {_show(value)}"
-    )
-
-
-def _string(value: Any, key: str, *, nonempty: bool = False) -> str:
-    if not isinstance(value, str) or (nonempty and not value.strip()):
-        raise ConfigError(
-            key, f"expected {'a non-empty' if nonempty else 'a'} string, got {_show(value)}"
-        )
-    return value
-
-
-def _choice(value: Any, key: str, choices: Sequence[str]) -> str:
-    if not isinstance(value, str) or value not in choices:
-        raise ConfigError(key, f"expected one of {', '.join(choices)}, got {_show(value)}")
-    return value
-
-
-def _boolean(value: Any, key: str) -> bool:
-    if not isinstance(value, bool | np.bool_):
-        raise ConfigError(key, f"expected true or false, got {_show(value)}")
-    return bool(value)
-
-
-def _vector(value: Any, key: str, n: int = 3, *, positive: bool = False) -> tuple[float, ...]:
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    if (
-        isinstance(value, list | tuple)
-        and len(value) == n
-        and all(_is_number(v) and (not positive or v > 0) for v in value)
-    ):
-        return tuple(float(v) for v in value)
-    raise ConfigError(
-        key, f"expected {n} {'positive ' if positive else ''}numbers, got {_show(value)}"
-    )
-
-
-def _vec3(value: Any, key: str, *, positive: bool = False) -> Vec3:
-    x, y, z = _vector(value, key, 3, positive=positive)
-    return (x, y, z)
-
-
-def _mapping(value: Any, key: str) -> dict[str, Any]:
-    """A section: null means empty; anything else must be a mapping."""
-    if value is None:
-        return {}
-    if not isinstance(value, Mapping):
-        raise ConfigError(key, f"expected a mapping, got {_show(value)}")
-    return dict(value)
-
-
 def _schema_keys(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in fields(cls) if not f.metadata.get("derived"))
-
-
-def _check_keys(section: Mapping[Any, Any], prefix: str, valid: Sequence[str]) -> None:
-    for k in section:
-        if k not in valid:
-            raise ConfigError(_join(prefix, k), f"unknown key; valid keys: {', '.join(valid)}")
 
 
 def _default(cls: type, name: str) -> Any:
@@ -755,12 +622,12 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
     name = doc.get("name")
     name = Path(source).stem if name is None else _string(name, "name", nonempty=True)
     if any(c in name for c in "/\\") or not name.isprintable():
-        raise ConfigError("name", f"must not contain '/', '\\' or control characters: {name!r}")
+        raise _expected("name", "a name without '/', '\\' or control characters", name)
     description = doc.get("description")
     description = "" if description is None else _string(description, "description")
 
     if "duration" not in doc:
-        raise ConfigError("duration", "required key missing (simulated time in s, > 0)")
+        raise _missing("duration", "a number > 0 (the simulated time in s)")
     duration = _number(doc["duration"], "duration", lo=0.0, lo_open=True)
     dt = _number(_get(doc, Scenario, "timestep"), "timestep", lo=TIMESTEP_MIN, hi=TIMESTEP_MAX)
 
@@ -772,7 +639,7 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
     if substeps is None or substeps < 1:
         raise _CrossError(
             "control_period",
-            f"{control_period:g} s is not an integer multiple (>= 1) of timestep {dt:g} s",
+            f"expected an integer multiple (>= 1) of timestep {dt:g} s, got {control_period:g}",
             ["timestep"],
         )
     record_rate = _optional_number(doc.get("record_rate"), "record_rate", lo=0.0, lo_open=True)
@@ -792,8 +659,8 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
     if termination.ground_z is not None and initial.position[2] <= termination.ground_z:
         raise _CrossError(
             "initial.position",
-            f"starts at z = {initial.position[2]:g} m, at or below termination.ground_z = "
-            f"{termination.ground_z:g} m (the episode would end at once)",
+            f"expected a start above termination.ground_z = {termination.ground_z:g} m (the "
+            f"episode would end at once), got z = {initial.position[2]:g} m",
             ["termination.ground_z"],
         )
     disturbances = _disturbances(_mapping(doc.get("disturbances"), "disturbances"), dt, seed)
@@ -849,12 +716,12 @@ def _plant(section: dict[str, Any], base_dir: Path) -> PlantConfig:
         and len(inertia_raw) == 3
         and all(_is_number(v) and 0 < v <= SCALE_MAX for v in inertia_raw)
     ):
-        inertia = _vec3(inertia_raw, "plant.inertia_scale", positive=True)
+        inertia = _vec3(inertia_raw, "plant.inertia_scale", lo=0.0, lo_open=True)
     else:
-        raise ConfigError(
+        raise _expected(
             "plant.inertia_scale",
-            f"expected a number in (0, {SCALE_MAX:g}] or 3 such numbers (x, y, z), got "
-            f"{_show(inertia_raw)}",
+            f"a number in (0, {SCALE_MAX:g}] or 3 such numbers (x, y, z)",
+            inertia_raw,
         )
 
     speed_min = _optional_number(
@@ -869,7 +736,7 @@ def _plant(section: dict[str, Any], base_dir: Path) -> PlantConfig:
     if speed_min is not None and speed_max is not None and speed_max <= speed_min:
         raise _CrossError(
             "plant.rotor_speed_max",
-            f"must be greater than plant.rotor_speed_min = {speed_min:g} rad/s, got {speed_max:g}",
+            f"expected a number > plant.rotor_speed_min = {speed_min:g} rad/s, got {speed_max:g}",
             ["plant.rotor_speed_min"],
         )
 
@@ -927,10 +794,11 @@ def _sensor(section: dict[str, Any], prefix: str, dt: float) -> SensorConfig:
             raise _CrossError(
                 f"{prefix}.rate",
                 (
-                    f"{rate:g} Hz is faster than the physics rate 1/timestep = {1 / dt:g} Hz"
+                    f"expected at most the physics rate 1/timestep = {1 / dt:g} Hz, got {rate:g}"
                     if too_fast
-                    else f"1/rate = {period:g} s is not an integer multiple of timestep {dt:g} s; "
-                    f"use 1/(n*timestep) Hz, e.g. {1 / dt:g}, {1 / (2 * dt):g}, {1 / (4 * dt):g}"
+                    else f"expected 1/(n*timestep) Hz, e.g. {1 / dt:g}, {1 / (2 * dt):g}, "
+                    f"{1 / (4 * dt):g} (1/rate an integer multiple of timestep {dt:g} s), got "
+                    f"{rate:g} (1/rate = {period:g} s)"
                 ),
                 ["timestep"],
             )
@@ -941,7 +809,7 @@ def _sensor(section: dict[str, Any], prefix: str, dt: float) -> SensorConfig:
     if latency_steps is None:
         raise _CrossError(
             f"{prefix}.latency",
-            f"{latency:g} s is not an integer multiple of timestep {dt:g} s",
+            f"expected an integer multiple of timestep {dt:g} s, got {latency:g}",
             ["timestep"],
         )
 
@@ -966,10 +834,10 @@ def _initial(section: dict[str, Any]) -> InitialState:
     if abs(pitch) >= math.pi / 2:
         raise ConfigError(
             "initial.attitude",
-            f"pitch must satisfy |pitch| < pi/2 (Z-Y-X Euler singularity), got {pitch:g}",
+            f"expected |pitch| < pi/2 (the Z-Y-X Euler singularity), got pitch {pitch:g}",
         )
     if abs(roll) > math.pi:
-        raise ConfigError("initial.attitude", f"roll must satisfy |roll| <= pi, got {roll:g}")
+        raise ConfigError("initial.attitude", f"expected |roll| <= pi, got roll {roll:g}")
     return InitialState(**vec)
 
 
@@ -1002,7 +870,7 @@ def _disturbances(section: dict[str, Any], dt: float, seed: int) -> Mapping[str,
 
 def _reference(raw: Any, initial_position: Vec3) -> tuple[Mapping[str, Any], Vec3]:
     if raw is None:
-        raise ConfigError("reference", "required section missing (e.g. reference: {type: paper})")
+        raise _missing("reference", "a mapping such as {type: paper}")
     section = _mapping(raw, "reference")
     origin_raw = section.pop("origin", None)
     origin = initial_position if origin_raw is None else _vec3(origin_raw, "reference.origin")
@@ -1021,9 +889,8 @@ def _controller(section: dict[str, Any]) -> ControllerConfig:
     registry = importlib.import_module("quadmj.controllers.registry")
     available = list(registry.available())
     if name not in available:
-        raise ConfigError(
-            "controller.name",
-            f"unknown controller {name!r}; available: {', '.join(sorted(available))}",
+        raise _expected(
+            "controller.name", f"a registered controller ({', '.join(sorted(available))})", name
         )
     try:
         cls = registry.get(name)
@@ -1041,19 +908,18 @@ def _controller(section: dict[str, Any]) -> ControllerConfig:
     oracle_raw = _get(section, ControllerConfig, "oracle")
     oracle_raw = [] if oracle_raw is None else oracle_raw
     if not isinstance(oracle_raw, list | tuple):
-        raise ConfigError(
+        raise _expected(
             "controller.oracle",
-            f"expected a list of oracle channels ({', '.join(ORACLE_CHANNELS)}), got "
-            f"{_show(oracle_raw)}",
+            f"a list of oracle channels ({', '.join(ORACLE_CHANNELS)})",
+            oracle_raw,
         )
     for channel in oracle_raw:
         if channel not in ORACLE_CHANNELS:
-            raise ConfigError(
-                "controller.oracle",
-                f"unknown oracle channel {_show(channel)}; available: {', '.join(ORACLE_CHANNELS)}",
+            raise _expected(
+                "controller.oracle", f"oracle channels from {', '.join(ORACLE_CHANNELS)}", channel
             )
     if len(set(oracle_raw)) != len(oracle_raw):
-        raise ConfigError("controller.oracle", f"repeated channel in {_show(oracle_raw)}")
+        raise _expected("controller.oracle", "each channel at most once", oracle_raw)
 
     uses = tuple(getattr(cls, "oracle_channels", ()))
     needed = [c for c in uses if c not in oracle_raw]
@@ -1081,11 +947,11 @@ def _thresholds(section: dict[str, Any]) -> Mapping[str, float | tuple[float, ..
     for name, limit in section.items():
         key = _join("thresholds", name)
         if name not in known:
-            raise ConfigError(key, f"unknown metric; known metrics: {', '.join(sorted(known))}")
+            raise ConfigError(key, f"unknown metric; valid metrics: {', '.join(sorted(known))}")
         if _is_number(limit):
             out[name] = float(limit)
         elif isinstance(limit, list | tuple) and limit and all(_is_number(v) for v in limit):
             out[name] = tuple(float(v) for v in limit)
         else:
-            raise ConfigError(key, f"expected a number or a list of numbers, got {_show(limit)}")
+            raise _expected(key, "a number or a list of numbers", limit)
     return MappingProxyType(out)

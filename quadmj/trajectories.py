@@ -62,10 +62,12 @@ import numpy as np
 from quadmj._checks import (
     _check_keys,
     _choice,
+    _expected,
     _fmt,
     _join,
     _list,
     _mapping,
+    _missing,
     _number,
     _to_float,
     _to_vec3,
@@ -572,8 +574,8 @@ class Waypoints:
                 if not times[i] > times[i - 1]:
                     raise ConfigError(
                         f"{key}[{i}]",
-                        f"times must be strictly increasing: {times[i]:g} is not after "
-                        f"{times[i - 1]:g}",
+                        f"expected a time after {times[i - 1]:g} (strictly increasing), got "
+                        f"{times[i]:g}",
                     )
         else:
             speed = _number(params, "speed", prefix, check="positive")
@@ -581,10 +583,11 @@ class Waypoints:
             for i in range(1, len(points)):
                 length = math.dist(points[i], points[i - 1])
                 if length == 0.0:
-                    raise ConfigError(
+                    raise _expected(
                         f"{prefix}.points[{i}]",
-                        "equals the previous point; a zero-length segment has no duration "
-                        "with 'speed' (use 'times')",
+                        "a point other than the previous one (with 'speed' a zero-length "
+                        "segment has no duration; use 'times')",
+                        raw[i],
                     )
                 times.append(times[-1] + length / speed)
         method = _choice(params, "method", prefix, WAYPOINT_METHODS, "min_jerk")
@@ -699,8 +702,8 @@ class StepYaw:
             if steps and not step[0] > steps[-1][0]:
                 raise ConfigError(
                     k,
-                    f"step times must be strictly increasing: {step[0]:g} is not after "
-                    f"{steps[-1][0]:g}",
+                    f"expected a step time after {steps[-1][0]:g} (strictly increasing), got "
+                    f"{step[0]:g}",
                 )
             steps.append(step)
         return cls(_number(cfg, "value", prefix, 0.0), steps)
@@ -801,10 +804,10 @@ def build_trajectory(cfg: Mapping[str, Any], origin: Vec3) -> Trajectory:
     _check_keys(cfg, ("type", "params", "yaw"), "")
     valid = ", ".join(TRAJECTORY_TYPES)
     if cfg.get("type") is None:
-        raise ConfigError("type", f"missing required key; valid types: {valid}")
+        raise _missing("type", f"one of {valid}")
     kind = cfg["type"]
     if not isinstance(kind, str) or kind not in TRAJECTORY_TYPES:
-        raise ConfigError("type", f"unknown trajectory type {_fmt(kind)}; valid types: {valid}")
+        raise _expected("type", f"one of {valid}", kind)
     org = _to_vec3(origin, "origin")
     params = _mapping(cfg.get("params"), "params")
     path = TRAJECTORY_TYPES[kind].from_params(params, org, "params")

@@ -213,13 +213,17 @@ def test_cli_end_to_end_hover_yaw(tmp_path):
         (["{s}/hover_yaw.yaml", "--set", "duraton=3"], "--set: duraton: unknown key"),
         (
             ["{s}/hover_yaw.yaml", "--set", "controller.gains.kp=[-1, 2]"],
-            "controller.gains.kp: expected 3 positive numbers",
+            "--set: controller.gains.kp: expected 3 numbers > 0 (or one number for all), "
+            "got [-1, 2]",
         ),
         (
             ["{s}/roll_0p2.yaml", "--set", "initial.attitude=[1.2, 0, 0]"],
             "--set: initial: initial roll error",
         ),
-        (["{s}/hover_yaw.yaml", "--set", "controller.name=pid"], "unknown controller 'pid'"),
+        (
+            ["{s}/hover_yaw.yaml", "--set", "controller.name=pid"],
+            "--set: controller.name: expected a registered controller (",
+        ),
     ],
 )
 def test_cli_bad_input_is_one_line_exit_2(args, needle, tmp_path):

@@ -333,11 +333,15 @@ def test_commands_are_bit_identical_when_only_the_true_velocity_differs():
 
 
 def test_unknown_controller_and_unknown_gain_list_what_is_valid():
-    with pytest.raises(ConfigError, match="available: .*hierarchical_blf.*lee_estimated"):
+    with pytest.raises(
+        ConfigError, match=r"expected a registered controller \(.*hierarchical_blf.*lee_estimated"
+    ):
         registry.get("pid")
     with pytest.raises(ConfigError, match="unknown gain .*valid gains: A, B"):
         HierarchicalBLF.validate_gains({"kq": 1})
-    with pytest.raises(ConfigError, match="kp: expected 3 positive numbers"):
+    with pytest.raises(
+        ConfigError, match=r"kp: expected 3 numbers > 0 \(or one number for all\), got \[-1, 2\]$"
+    ):
         HierarchicalBLF.validate_gains({"kp": [-1, 2]})
     assert HierarchicalBLF.validate_gains({"kp": 100})["kp"] == (100.0,) * 3
 

@@ -273,14 +273,22 @@ BAD = [
     ({"forces": []}, "forces", "unknown key; valid keys: force, torque"),
     ({"force": {"type": "constant"}}, "force", "expected a list of profiles"),
     ({"force": [3]}, "force[0]", "expected a mapping"),
-    ({"force": [{"value": [0, 0, 0]}]}, "force[0].type", "missing required key; valid types"),
+    (
+        {"force": [{"value": [0, 0, 0]}]},
+        "force[0].type",
+        "missing required key; expected one of constant",
+    ),
     (
         {"force": [{"type": "constant", "value": [0, 0, 0]}, {"type": "wind"}]},
         "force[1].type",
-        "unknown disturbance type 'wind'; valid types: constant, step, gust",
+        "expected one of constant, step, gust, .*got 'wind'$",
     ),
     ({"force": [{"type": "constant"}]}, "force[0].value", "missing required key"),
-    ({"force": [{"type": "constant", "value": [1, 2]}]}, "force[0].value", "list of 3 numbers"),
+    (
+        {"force": [{"type": "constant", "value": [1, 2]}]},
+        "force[0].value",
+        r"expected 3 numbers, got \[1, 2\]",
+    ),
     (
         {"force": [{"type": "constant", "value": [0, 0, 0], "time": 1}]},
         "force[0].time",
@@ -305,7 +313,7 @@ BAD = [
             ]
         },
         "force[1].frequency",
-        "expected a positive number, got -1",
+        "expected a number > 0, got -1",
     ),
     (
         {
@@ -319,14 +327,26 @@ BAD = [
     (
         {"force": [{"type": "one_minus_cosine", "amplitude": [1, 0, 0], "duration": 0}]},
         "force[0].duration",
-        "positive",
+        "expected a number > 0, got 0",
     ),
     ({"torque": [dict(TURB)]}, "torque[0].type", "only valid under 'force'"),
-    ({"force": [{**TURB, "sigma": [1, -1, 1]}]}, "force[0].sigma", "3 non-negative numbers"),
-    ({"force": [{**TURB, "length_scale": [1, 0, 1]}]}, "force[0].length_scale", "3 positive"),
-    ({"force": [{**TURB, "end": float("inf")}]}, "force[0].end", "finite number, got inf"),
-    ({"force": [{**TURB, "airspeed": 0}]}, "force[0].airspeed", "positive number, got 0"),
-    ({"force": [{**TURB, "drag_coefficient": -0.1}]}, "force[0].drag_coefficient", "non-negative"),
+    (
+        {"force": [{**TURB, "sigma": [1, -1, 1]}]},
+        "force[0].sigma",
+        r"expected 3 numbers >= 0, got \[1, -1, 1\]",
+    ),
+    (
+        {"force": [{**TURB, "length_scale": [1, 0, 1]}]},
+        "force[0].length_scale",
+        "expected 3 numbers > 0, got",
+    ),
+    ({"force": [{**TURB, "end": float("inf")}]}, "force[0].end", "expected a number, got inf"),
+    ({"force": [{**TURB, "airspeed": 0}]}, "force[0].airspeed", "expected a number > 0, got 0"),
+    (
+        {"force": [{**TURB, "drag_coefficient": -0.1}]},
+        "force[0].drag_coefficient",
+        "expected a number >= 0, got -0.1",
+    ),
     (
         {"force": [{**TURB, "gain": 1}]},
         "force[0].gain",

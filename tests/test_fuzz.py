@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from quadmj.errors import ConfigError  # noqa: E402
@@ -64,6 +64,7 @@ scalars = st.one_of(
     st.booleans(),
     st.integers(min_value=-5, max_value=5),
     st.integers(),
+    st.integers(min_value=10**300, max_value=10**400),  # too large for a float
     st.floats(allow_nan=True, allow_infinity=True),
     st.floats(min_value=1e-6, max_value=100.0),
     st.text(max_size=12),
@@ -175,6 +176,8 @@ def test_random_text_is_valid_or_a_config_error(workdir, text):
         st.text(max_size=30),
     ),
 )
+@example(base="hover_yaw", key="duration", value="1" + "0" * 400)  # was an OverflowError
+@example(base="hover_yaw", key="controller.gains.kp", value="[1, 2, 1" + "0" * 400 + "]")
 def test_any_set_override_is_valid_or_a_config_error(base, key, value):
     outcome(lambda: load_scenario(SCENARIOS / f"{base}.yaml", [f"{key}={value}"]))
 

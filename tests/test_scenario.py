@@ -411,16 +411,22 @@ def test_rotor_speed_max_above_min(tmp_path: Path, scene: Path) -> None:
         "{model: scene.xml}", "{model: scene.xml, rotor_speed_min: 500, rotor_speed_max: 400}"
     )
     assert error(tmp_path, text) == (
-        "s.yaml: plant.rotor_speed_max: must be greater than plant.rotor_speed_min = 500 rad/s, "
+        "s.yaml: plant.rotor_speed_max: expected a number > plant.rotor_speed_min = 500 rad/s, "
         "got 400"
     )
 
 
 def test_initial_attitude_and_height(tmp_path: Path, scene: Path) -> None:
     message = error(tmp_path, with_lines("initial: {attitude: [0, 1.6, 0]}"))
-    assert message.startswith("s.yaml: initial.attitude: pitch must satisfy |pitch| < pi/2")
+    assert message == (
+        "s.yaml: initial.attitude: expected |pitch| < pi/2 (the Z-Y-X Euler singularity), "
+        "got pitch 1.6"
+    )
     message = error(tmp_path, with_lines("initial: {position: [0, 0, 0.01]}"))
-    assert message.startswith("s.yaml: initial.position: starts at z = 0.01 m, at or below ")
+    assert message.startswith(
+        "s.yaml: initial.position: expected a start above termination.ground_z = 0.05 m "
+    )
+    assert message.endswith("got z = 0.01 m")
     s = load(
         tmp_path, with_lines("initial: {position: [0, 0, 0]}", "termination: {ground_z: null}")
     )
@@ -429,17 +435,23 @@ def test_initial_attitude_and_height(tmp_path: Path, scene: Path) -> None:
 
 def test_required_keys(tmp_path: Path, scene: Path) -> None:
     text = "\n".join(x for x in MINIMAL.splitlines() if not x.startswith("duration")) + "\n"
-    assert error(tmp_path, text).startswith("s.yaml: duration: required key missing")
+    assert error(tmp_path, text) == (
+        "s.yaml: duration: missing required key; expected a number > 0 (the simulated time in s)"
+    )
     text = "\n".join(x for x in MINIMAL.splitlines() if not x.startswith("reference")) + "\n"
-    assert error(tmp_path, text).startswith("s.yaml: reference: required section missing")
+    assert error(tmp_path, text).startswith(
+        "s.yaml: reference: missing required key; expected a mapping such as {type: paper}"
+    )
 
 
 def test_control_period_must_be_a_multiple_of_timestep(tmp_path: Path, scene: Path) -> None:
     assert error(tmp_path, with_lines("control_period: 0.0025")) == (
-        "s.yaml: control_period: 0.0025 s is not an integer multiple (>= 1) of timestep 0.001 s"
+        "s.yaml: control_period: expected an integer multiple (>= 1) of timestep 0.001 s, "
+        "got 0.0025"
     )
     assert error(tmp_path, with_lines("control_period: 0.0005")).startswith(
-        "s.yaml: control_period: 0.0005 s is not an integer multiple"
+        "s.yaml: control_period: expected an integer multiple (>= 1) of timestep 0.001 s, "
+        "got 0.0005"
     )
     s = load(tmp_path, with_lines("control_period: 0.003"))  # 3 * 0.001 up to rounding
     assert s.control_substeps == 3 and s.control_period == 0.003
@@ -450,14 +462,16 @@ def test_control_period_must_be_a_multiple_of_timestep(tmp_path: Path, scene: Pa
 def test_sensor_rate_and_latency_must_fit_the_timestep(tmp_path: Path, scene: Path) -> None:
     message = error(tmp_path, with_lines("sensors: {position: {rate: 300}}"))
     assert message.startswith(
-        "s.yaml: sensors.position.rate: 1/rate = 0.00333333 s is not an integer multiple of "
-        "timestep 0.001 s; use 1/(n*timestep) Hz, e.g. 1000, 500, 250"
+        "s.yaml: sensors.position.rate: expected 1/(n*timestep) Hz, e.g. 1000, 500, 250 (1/rate "
+        "an integer multiple of timestep 0.001 s), got 300 (1/rate = 0.00333333 s)"
     ), message
     assert error(tmp_path, with_lines("sensors: {gyro: {rate: 2000}}")) == (
-        "s.yaml: sensors.gyro.rate: 2000 Hz is faster than the physics rate 1/timestep = 1000 Hz"
+        "s.yaml: sensors.gyro.rate: expected at most the physics rate 1/timestep = 1000 Hz, "
+        "got 2000"
     )
     assert error(tmp_path, with_lines("sensors: {attitude: {latency: 0.0015}}")) == (
-        "s.yaml: sensors.attitude.latency: 0.0015 s is not an integer multiple of timestep 0.001 s"
+        "s.yaml: sensors.attitude.latency: expected an integer multiple of timestep 0.001 s, "
+        "got 0.0015"
     )
     s = load(tmp_path, with_lines("sensors: {position: {rate: 100, latency: 0.02}}"))
     assert s.sensors.position.sample_substeps == 10 and s.sensors.position.latency_steps == 20
@@ -485,7 +499,7 @@ def test_model_path_is_relative_to_the_scenario_file(tmp_path: Path) -> None:
 def test_oracle_channels(tmp_path: Path, scene: Path) -> None:
     text = MINIMAL.replace("{name: hierarchical_blf}", "{name: hierarchical_blf, oracle: [speed]}")
     assert error(tmp_path, text) == (
-        "s.yaml: controller.oracle: unknown oracle channel 'speed'; available: velocity"
+        "s.yaml: controller.oracle: expected oracle channels from velocity, got 'speed'"
     )
 
 
@@ -497,7 +511,7 @@ def test_oracle_channels(tmp_path: Path, scene: Path) -> None:
 def test_unknown_controller(tmp_path: Path, scene: Path, fake_registry: Any) -> None:
     text = MINIMAL.replace("hierarchical_blf", "pid")
     assert error(tmp_path, text) == (
-        "s.yaml: controller.name: unknown controller 'pid'; available: fake, fake_oracle"
+        "s.yaml: controller.name: expected a registered controller (fake, fake_oracle), got 'pid'"
     )
 
 
@@ -549,9 +563,7 @@ def test_real_controller_registry(tmp_path: Path, scene: Path) -> None:
     s = load(tmp_path, MINIMAL)
     assert len(s.controller.gains) > 0  # defaults filled in by validate_gains
     message = error(tmp_path, MINIMAL.replace("hierarchical_blf", "nonexistent"))
-    assert message.startswith(
-        "s.yaml: controller.name: unknown controller 'nonexistent'; available: "
-    )
+    assert message.startswith("s.yaml: controller.name: expected a registered controller (")
     assert "hierarchical_blf" in message
     text = MINIMAL.replace("{name: hierarchical_blf}", "{name: hierarchical_blf, gains: {zz: 1}}")
     assert error(tmp_path, text).startswith("s.yaml: controller.gains.zz: ")
@@ -593,7 +605,7 @@ def test_threshold_names_are_checked(tmp_path: Path, scene: Path, fake_metrics: 
     s = load(tmp_path, with_lines("thresholds: {barrier_margin_min: 0.1}"))
     assert s.thresholds == {"barrier_margin_min": 0.1}
     message = error(tmp_path, with_lines("thresholds: {rmse: 0.1}"))
-    assert message.startswith("s.yaml: thresholds.rmse: unknown metric; known metrics: ")
+    assert message.startswith("s.yaml: thresholds.rmse: unknown metric; valid metrics: ")
     assert "position_error_rms_m" in message
 
 
@@ -639,11 +651,11 @@ def test_override_bad_value_names_set(tmp_path: Path, scene: Path) -> None:
         "--set: plant.mass_scale: expected a number in (0, 10], got -1"
     )
     assert error(tmp_path, MINIMAL, ("control_period=0.0025",)).startswith(
-        "--set: control_period: 0.0025 s is not an integer multiple"
+        "--set: control_period: expected an integer multiple (>= 1) of timestep 0.001 s, got 0.0025"
     )
     # a cross-field error caused by an overridden partner key names --set as well
     assert error(tmp_path, with_lines("control_period: 0.002"), ("timestep=0.0015",)).startswith(
-        "--set: control_period: 0.002 s is not an integer multiple"
+        "--set: control_period: expected an integer multiple (>= 1) of timestep 0.0015 s, got 0.002"
     )
 
 

@@ -383,17 +383,21 @@ def test_default_yaw_is_constant_zero_and_registries():
 
 
 BAD = [
-    ({"type": "spiral"}, "type", r"unknown trajectory type 'spiral'; valid types: paper, hover"),
-    ({}, "type", "missing required key; valid types"),
+    ({"type": "spiral"}, "type", r"expected one of paper, hover, .*, got 'spiral'$"),
+    ({}, "type", "missing required key; expected one of paper, hover"),
     ({"type": "hover", "param": {}}, "param", "unknown key; valid keys: type, params, yaw"),
     ({"type": "hover", "params": {"pos": [0, 0, 0]}}, "params.pos", "valid keys: position"),
-    ({"type": "hover", "params": {"position": [0, 0]}}, "params.position", "list of 3 numbers"),
+    (
+        {"type": "hover", "params": {"position": [0, 0]}},
+        "params.position",
+        r"expected 3 numbers, got \[0, 0\]",
+    ),
     ({"type": "hover", "params": {"position": "up"}}, "params.position", "got 'up'"),
     ({"type": "hover", "params": [1]}, "params", "expected a mapping"),
     (
         {"type": "circle", "params": {"radius": -1, "period": 2}},
         "params.radius",
-        "expected a positive number, got -1",
+        "expected a number > 0, got -1",
     ),
     ({"type": "circle", "params": {"period": 2}}, "params.radius", "missing required key"),
     (
@@ -404,27 +408,35 @@ BAD = [
     (
         {"type": "circle", "params": {"radius": 1, "period": 2, "ramp": -1}},
         "params.ramp",
-        "non-negative",
+        "expected a number >= 0, got -1",
     ),
-    ({"type": "circle", "params": {"radius": True, "period": 2}}, "params.radius", "got True"),
+    ({"type": "circle", "params": {"radius": True, "period": 2}}, "params.radius", "got true"),
     (
         {"type": "circle", "params": {"radius": float("nan"), "period": 2}},
         "params.radius",
-        "finite",
+        "expected a number > 0, got nan",
     ),
-    ({"type": "figure8", "params": {"size": 1, "period": 0}}, "params.period", "positive"),
+    (
+        {"type": "figure8", "params": {"size": 1, "period": 0}},
+        "params.period",
+        "expected a number > 0, got 0",
+    ),
     ({"type": "helix", "params": {"radius": 1, "period": 2}}, "params.climb_rate", "missing"),
-    ({"type": "paper", "params": {"time_constant": 0}}, "params.time_constant", "positive"),
+    (
+        {"type": "paper", "params": {"time_constant": 0}},
+        "params.time_constant",
+        "expected a number > 0, got 0",
+    ),
     ({"type": "min_jerk_step", "params": {"duration": 1}}, "params.end", "missing required key"),
     (
         {"type": "min_jerk_step", "params": {"end": [1, 1, 1], "duration": -2}},
         "params.duration",
-        "positive",
+        "expected a number > 0, got -2",
     ),
     (
         {"type": "min_jerk_step", "params": {"end": [1, 1, 1], "duration": 1, "t0": -1}},
         "params.t0",
-        "non-negative",
+        "expected a number >= 0, got -1",
     ),
     (
         {"type": "waypoints", "params": {"points": [[0, 0, 0]], "times": [0]}},
@@ -434,7 +446,7 @@ BAD = [
     (
         {"type": "waypoints", "params": {"points": [[0, 0, 0], [1, 0]], "times": [0, 1]}},
         r"params.points\[1\]",
-        "list of 3 numbers",
+        r"expected 3 numbers, got \[1, 0\]",
     ),
     (
         {"type": "waypoints", "params": {"points": [[0, 0, 0], [1, 0, 0]], "times": [0, 1, 2]}},
@@ -447,12 +459,12 @@ BAD = [
             "params": {"points": [[0, 0, 0], [1, 0, 0], [2, 0, 0]], "times": [0, 1, 1]},
         },
         r"params.times\[2\]",
-        "strictly increasing: 1 is not after 1",
+        r"expected a time after 1 \(strictly increasing\), got 1$",
     ),
     (
         {"type": "waypoints", "params": {"points": [[0, 0, 0], [1, 0, 0]], "times": [-1, 1]}},
         r"params.times\[0\]",
-        "non-negative",
+        "expected a number >= 0, got -1",
     ),
     (
         {"type": "waypoints", "params": {"points": [[0, 0, 0], [1, 0, 0]]}},
@@ -486,12 +498,12 @@ BAD = [
             "params": {"points": [[0, 0, 0], [1, 0, 0]], "times": [0, 1], "method": "spline"},
         },
         "params.method",
-        "unknown method 'spline'; valid: min_jerk, min_snap, rest_to_rest",
+        "expected one of min_jerk, min_snap, rest_to_rest, got 'spline'",
     ),
     (
         {"type": "hover", "yaw": {"mode": "spin"}},
         "yaw.mode",
-        "unknown mode 'spin'; valid: constant, steps, heading",
+        "expected one of constant, steps, heading, got 'spin'",
     ),
     ({"type": "hover", "yaw": {"mode": "steps"}}, "yaw.steps", "missing required key"),
     ({"type": "hover", "yaw": {"steps": [[1, 0]]}}, "yaw.steps", "valid keys: mode, value"),
@@ -526,7 +538,7 @@ def test_error_key_can_be_prefixed_by_the_loader():
         build_trajectory({"type": "circle", "params": {"radius": -1, "period": 1}}, ORIGIN)
     err = info.value.under("reference")
     assert err.key == "reference.params.radius"
-    assert str(err) == "reference.params.radius: expected a positive number, got -1"
+    assert str(err) == "reference.params.radius: expected a number > 0, got -1"
 
 
 def test_sample_is_cheap():

@@ -19,7 +19,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from quadmj.errors import ConfigError
+from quadmj import _checks as checks
 from quadmj.types import Measurement, Oracle, Reference
 
 
@@ -125,16 +125,14 @@ class Controller:
         if gains is None:
             return out
         if not isinstance(gains, Mapping):
-            raise ConfigError("", f"expected a mapping of gains, got {gains!r}")
+            raise checks.expected("", "a mapping of gains", gains)
         choices: Mapping[str, tuple[str, ...]] = getattr(cls, "CHOICES", {})
         nonneg: frozenset[str] = getattr(cls, "NONNEGATIVE_GAINS", frozenset())
         signed: frozenset[str] = getattr(cls, "SIGNED_GAINS", frozenset())
+        checks.check_keys(
+            gains, "", sorted(cls.GAINS), noun="gain", context=f"of controller '{cls.name}'"
+        )
         for key, value in gains.items():
-            if key not in cls.GAINS:
-                valid = ", ".join(sorted(cls.GAINS))
-                raise ConfigError(
-                    str(key), f"unknown gain for controller '{cls.name}'; valid gains: {valid}"
-                )
             out[key] = _check_gain(
                 str(key), value, cls.GAINS[key], choices.get(key), key in nonneg, key in signed
             )
@@ -169,14 +167,6 @@ class Controller:
         return False
 
 
-def _describe(default: Any) -> str:
-    if isinstance(default, bool):
-        return "true or false"
-    if isinstance(default, tuple):
-        return f"{len(default)} numbers (or one number for all)"
-    return "a number"
-
-
 def _check_gain(
     key: str,
     value: Any,
@@ -185,39 +175,14 @@ def _check_gain(
     nonneg: bool,
     signed: bool,
 ) -> Any:
-    def bad(expected: str) -> ConfigError:
-        return ConfigError(key, f"expected {expected}, got {value!r}")
-
-    sign = "" if signed else ("non-negative " if nonneg else "positive ")
+    """One gain, checked against the type of its default (see ``validate_gains``)."""
+    limits: dict[str, Any] = {} if signed else {"lo": 0.0, "lo_open": not nonneg}
     if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise bad("true or false")
-        return value
+        return checks.boolean(value, key)
     if isinstance(default, str):
-        if choices and value not in choices:
-            raise bad("one of " + ", ".join(choices))
-        if not isinstance(value, str):
-            raise bad("a string")
-        return value
-
-    def ok(x: Any) -> bool:
-        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
-            return False
-        if signed:
-            return True
-        return x >= 0 if nonneg else x > 0
-
+        return checks.choice(value, key, choices) if choices else checks.string(value, key)
     if isinstance(default, tuple):
-        n = len(default)
-        if ok(value):
-            return (float(value),) * n
-        if not isinstance(value, list | tuple) or len(value) != n or not all(ok(x) for x in value):
-            raise bad(f"{n} {sign}numbers")
-        return tuple(float(x) for x in value)
+        return checks.vector(value, key, len(default), broadcast=True, **limits)
     if default is None:
-        if value is None or ok(value):
-            return None if value is None else float(value)
-        raise bad(f"a {sign}number or null")
-    if not ok(value):
-        raise bad(f"a {sign}number")
-    return float(value)
+        return checks.optional_number(value, key, **limits)
+    return checks.number(value, key, **limits)

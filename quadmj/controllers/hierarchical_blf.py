@@ -29,9 +29,10 @@ import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+from quadmj import _checks as checks
 from quadmj.allocation import allocate
 from quadmj.controllers.base import Controller, VehicleParams
-from quadmj.errors import ConfigError, InitialStateError
+from quadmj.errors import InitialStateError
 from quadmj.rotations import euler_from_quat, log_cosh, second_order_zoh, wrap_angle
 from quadmj.types import Measurement, Reference
 
@@ -95,14 +96,11 @@ class HierarchicalBLF(Controller):
 
     @classmethod
     def check_gains(cls, gains: Mapping[str, Any]) -> None:
-        if gains["kb_phi"] >= math.pi / 2 or gains["kb_theta"] >= math.pi / 2:
-            raise ConfigError("kb_phi", "barrier widths must be below pi/2 rad")
-        if not 0.0 < gains["tilt_max"] < math.pi / 2:
-            raise ConfigError(
-                "tilt_max", f"expected a number in (0, pi/2), got {gains['tilt_max']}"
-            )
-        if gains["uz_min_fraction"] >= 1.0:
-            raise ConfigError("uz_min_fraction", "expected a number in (0, 1)")
+        for key in ("kb_phi", "kb_theta", "tilt_max"):
+            if not 0.0 < gains[key] < math.pi / 2:
+                raise checks.expected(key, "a number in (0, pi/2) rad", gains[key])
+        if not 0.0 < gains["uz_min_fraction"] < 1.0:
+            raise checks.expected("uz_min_fraction", "a number in (0, 1)", gains["uz_min_fraction"])
 
     def __init__(self, vehicle: VehicleParams, gains: Mapping[str, Any], period: float):
         super().__init__(vehicle, gains, period)

@@ -68,7 +68,7 @@ def get(name: str) -> type[Controller]:
     target = _targets().get(name)
     if target is None:
         raise ConfigError(
-            "name", f"unknown controller {name!r}; available: {', '.join(available())}"
+            "name", f"expected a registered controller ({', '.join(available())}), got {name!r}"
         )
     module, _, attr = target.partition(":")
     cls = getattr(import_module(module), attr)
