@@ -54,11 +54,13 @@ MEMORY_FACTOR = 2.5
 
 The run loop fills one float64 row of ``width`` columns per step and the episode then derives its
 series from them (Euler angles, errors, rotor speeds ...): 1512 B per row for the 704-B rows of the
-shipped controllers (2.15x), measured with ``len(ep)`` and ``nbytes`` of every series."""
+shipped controllers (2.15x), measured with ``len(ep)`` and ``nbytes`` of every series. Only the
+Python API keeps the episode (``simulate.run(keep_episode=True)``); the command line streams."""
 
-RRD_FACTOR = 2.0
-"""``.rrd`` bytes per recorded row, in units of ``8 * width`` (measured 0.97x-1.74x on the
-shipped scenarios from the size difference of a 2-s and a 6-s recording)."""
+RRD_FACTOR = 3.0
+"""``.rrd`` bytes per recorded row, in units of ``8 * width``: the streamed recording measured
+902 (hover_yaw), 1389 (roll_0p2) and 1575 (helix) bytes per row for 704-byte rows, i.e.
+1.28x-2.24x, from the size difference of a 2-s and a 6-s recording."""
 
 RRD_FIXED_BYTES = 1 << 20
 """``.rrd`` bytes independent of the duration (blueprint, meshes, static data: 0.4-0.6 MB)."""

@@ -327,7 +327,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 preflight.check_model(sc.plant.model, model_source)
                 models_ok.add(sc.plant.model)
             duration_source = error_source(["duration", "timestep"], path.name, overrides)
-            preflight.check_resources([sc], [duration_source], out, in_memory=True)
+            preflight.check_resources([sc], [duration_source], out, in_memory=False)
             ready.append((path, sc))
         except Exception as exc:
             batch.fail(path.name, exc)

@@ -404,10 +404,15 @@ def run(
         (:mod:`quadmj.recording.live`; the CLI's ``--spawn`` / ``--connect``).
 
     Raises:
-      ConfigError, InitialStateError: bad input found while building (nothing has run yet).
+      ConfigError, InitialStateError: bad input found while building (nothing has run yet),
+        or, with ``keep_episode``, an episode that cannot fit in the available memory.
       RunInterrupted: ``interrupt`` asked to stop.
     """
     t_start = time.perf_counter()
+    if keep_episode:  # every row stays in memory: refuse at once an episode that cannot fit
+        from quadmj.preflight import check_resources
+
+        check_resources([scenario], [scenario.source_path.name], None, in_memory=True)
     setup = build(scenario, models)
     sc = scenario
     plant, ctrl, traj, dist, sens = (

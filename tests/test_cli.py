@@ -184,14 +184,40 @@ def test_a_name_too_long_for_the_file_system(capsys, tmp_path, no_physics):
     assert err[0].startswith("error: --set: name: expected a name whose output file names fit in ")
 
 
-def test_a_duration_that_cannot_fit_in_memory(capsys, tmp_path, no_physics):
+def test_a_recording_that_cannot_fit_on_disk(capsys, tmp_path, no_physics, monkeypatch):
     code, err, _ = cli(
         capsys, SCENARIOS / "hover_yaw.yaml", "--set", "duration=1e9", "--out", tmp_path
     )
     assert code == 2 and len(err) == 1
     assert err[0].startswith(
-        "error: --set: duration: expected a run whose episode fits in memory, got 1e+09 s = "
+        "error: --set: duration: expected a recording that fits on disk, got 1e+09 s = "
     ), err
+    # the same check against a nearly full disk, with the scenario's own duration
+    from quadmj import preflight
+
+    usage = type("Usage", (), {"total": 1 << 30, "used": (1 << 30) - (1 << 20), "free": 1 << 20})
+    monkeypatch.setattr(preflight.shutil, "disk_usage", lambda path: usage)
+    code, err, _ = cli(capsys, SCENARIOS / "hover_yaw.yaml", "--out", tmp_path)
+    assert code == 2 and len(err) == 1
+    assert err[0].startswith("error: hover_yaw.yaml: duration: expected a recording that fits ")
+    assert err[0].endswith(
+        "with 1.05 MB free in " + str(tmp_path) + "; shorten the run, record "
+        "at a lower rate or pass --no-record"
+    ), err
+
+
+def test_an_episode_that_cannot_fit_in_memory_for_the_python_api(monkeypatch):
+    from quadmj.errors import ConfigError
+    from quadmj.scenario import load_scenario
+    from quadmj.simulate import run as simulate
+
+    monkeypatch.setattr("quadmj.simulate.build", lambda *a, **k: pytest.fail("built a run"))
+    scenario = load_scenario(SCENARIOS / "hover_yaw.yaml", ["duration=1e9"])
+    with pytest.raises(ConfigError) as info:
+        simulate(scenario)
+    assert str(info.value).startswith(
+        "hover_yaw.yaml: duration: expected a run whose episode fits in memory, got 1e+09 s = "
+    )
 
 
 MALFORMED_MODELS = {
