@@ -53,9 +53,15 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import gymnasium
 import numpy as np
-from gymnasium import spaces
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+except ImportError as exc:  # the optional extra is not installed
+    raise ImportError(
+        "quadmj.gym needs gymnasium 1.x: pip install 'quadmj[gym]'", name=exc.name
+    ) from exc
 
 from quadmj.env import FLAT_KEY, controller_policy, make_env, observation_layout
 from quadmj.resources import bundled_scenarios

@@ -102,8 +102,12 @@ def test_make_env_takes_a_bundled_name(tmp_path, monkeypatch):
     assert env.task.scenario.name == "step_x"
 
 
-@pytest.mark.parametrize("module", ["quadmj.run", "quadmj.compare", "quadmj.bench"])
+CLI_MODULES = sorted({t.split(":")[0] for t in PYPROJECT["project"]["scripts"].values()})
+
+
+@pytest.mark.parametrize("module", CLI_MODULES)
 def test_every_cli_has_version_and_help_for_every_flag(module, capsys):
+    """Every console script of pyproject.toml (quadmj, quadmj-compare, quadmj-bench, ...)."""
     import importlib
 
     mod = importlib.import_module(module)
