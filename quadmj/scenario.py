@@ -481,14 +481,29 @@ def _apply_overrides(doc: dict[str, Any], overrides: Sequence[str]) -> list[str]
             raise ConfigError(key, f"value {_show(text)}: {detail}", OVERRIDE_SOURCE) from None
         node = doc
         for i, part in enumerate(parts[:-1]):
-            child = node.get(part)
-            if child is None:
-                child = node[part] = {}
-            elif not isinstance(child, dict):
+            item_match = _INDEX.fullmatch(part)  # an item of a list: ``force[0].value``
+            child = node.get(item_match.group(1) if item_match else part)
+            if item_match and isinstance(child, list):
+                k = int(item_match.group(2))
+                if k >= len(child):
+                    raise ConfigError(
+                        ".".join(parts[: i + 1]),
+                        f"has {len(child)} items, so [{k}] is out of range",
+                        OVERRIDE_SOURCE,
+                    )
+                child = child[k]
+            elif item_match:
                 raise ConfigError(
                     ".".join(parts[: i + 1]),
-                    f"is {_show(child)}, not a mapping, so {key} cannot be set "
-                    "(list indices are not supported)",
+                    f"is {_show(child)}, not a list, so {key} cannot be set",
+                    OVERRIDE_SOURCE,
+                )
+            elif child is None:
+                child = node[part] = {}
+            if not isinstance(child, dict):
+                raise ConfigError(
+                    ".".join(parts[: i + 1]),
+                    f"is {_show(child)}, not a mapping, so {key} cannot be set",
                     OVERRIDE_SOURCE,
                 )
             node = child
@@ -496,12 +511,13 @@ def _apply_overrides(doc: dict[str, Any], overrides: Sequence[str]) -> list[str]
             value = _set_component(node, parts, int(index_match.group(2)), value)
             key = ".".join(parts)
         node[parts[-1]] = value
-        paths.append(key)
+        paths.append(_INDEX_ANY.sub("", key).split("[")[0] if "[" in key else key)
     return paths
 
 
 _INDEX = re.compile(r"(.+)\[(\d+)\]")
-"""The last part of an override key may index a vector: ``name[i]``."""
+"""A part of an override key may index a list: ``name[i]`` (a vector component when last)."""
+_INDEX_ANY = re.compile(r"\[\d+\].*$")
 
 _VECTOR_DEFAULTS: Mapping[str, type] = MappingProxyType(
     {"plant": PlantConfig, "initial": InitialState, "termination": TerminationConfig}

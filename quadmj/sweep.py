@@ -90,7 +90,7 @@ DEFAULT_SUMMARY_METRICS: tuple[str, ...] = (
 )
 WILSON_Z = 1.959963984540054  # the 97.5 % quantile of the standard normal: a 95 % interval
 RECORD_MODES = ("none", "failures", "all")
-_KEY = re.compile(r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*(?:\[\d+\])?")
+_KEY = re.compile(r"[A-Za-z_]\w*(?:\[\d+\])?(?:\.[A-Za-z_]\w*(?:\[\d+\])?)*")
 _SWEEP_KEYS = (
     "name",
     "description",
@@ -271,9 +271,9 @@ def _values(key: str, spec: Any, sample_seed: int) -> list[Any]:
     )
 
 
-def _cases(key: str, spec: Any) -> Axis:
+def _cases(key: str, spec: Any, where: str) -> Axis:
     if not isinstance(spec, Mapping) or not spec:
-        raise ConfigError(f"{key}.cases", "expected a mapping of case name -> list of overrides")
+        raise ConfigError(f"{where}.cases", "expected a mapping of case name -> list of overrides")
     labels, overrides = [], []
     for name, ov in spec.items():
         if isinstance(ov, str):
@@ -282,7 +282,7 @@ def _cases(key: str, spec: Any) -> Axis:
             ov = []
         if not isinstance(ov, list) or not all(isinstance(o, str) and "=" in o for o in ov):
             raise ConfigError(
-                f"{key}.cases.{name}", f"expected a list of key.path=value strings, got {ov!r}"
+                f"{where}.cases.{name}", f"expected a list of key.path=value strings, got {ov!r}"
             )
         labels.append(str(name))
         overrides.append(tuple(ov))
@@ -294,7 +294,7 @@ def _axis(key: Any, spec: Any, sample_seed: int) -> Axis:
     if isinstance(spec, Mapping) and set(spec) == {"cases"}:
         if not isinstance(key, str) or not re.fullmatch(r"[A-Za-z_][\w.]*", key):
             raise ConfigError(where, "a cases axis needs a name (letters, digits, _ and .)")
-        return _cases(where, spec["cases"])
+        return _cases(key, spec["cases"], where)
     if not isinstance(key, str) or not _KEY.fullmatch(key):
         raise ConfigError(
             where,
@@ -609,7 +609,7 @@ def plan(sweep: Sweep, *, invalid: str = "error") -> list[RunSpec]:
         key = err.key or ""
         for name, axis in axes_of.items():
             ov_keys = {o.partition("=")[0] for ovs in axis.overrides for o in ovs}
-            ov_keys = {re.sub(r"\[\d+\]$", "", k) for k in ov_keys}
+            ov_keys = {k.split("[")[0] for k in ov_keys}
             if any(key == k or key.startswith((k + ".", k + "[")) for k in ov_keys):
                 return ConfigError(
                     f"axes.{name}",

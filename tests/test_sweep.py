@@ -133,6 +133,36 @@ seeds: [3, 7]
     assert r.scenario.reference_origin == r.scenario.initial.position
 
 
+def test_a_cases_axis_is_a_column_of_labels(tmp_path):
+    path = _sweep(
+        tmp_path,
+        f"scenarios: [{SCENARIOS / 'wind_1n.yaml'}]\n"
+        "axes:\n  form:\n    cases:\n      paper: ['controller.gains={}']\n"
+        "      bounded: ['controller.gains={xy_levels: true}']\n",
+    )
+    runs = sw.plan(sw.load_sweep(path))
+    assert [r.axes for r in runs] == [{"form": "paper"}, {"form": "bounded"}]
+    assert [r.scenario.controller.gains["xy_levels"] for r in runs] == [False, True]
+
+
+def test_an_item_of_a_list_can_be_an_axis(tmp_path):
+    """disturbances.force[0].value[0]: the x component of the first force of the scenario."""
+    path = _sweep(
+        tmp_path,
+        f"scenarios: [{SCENARIOS / 'wind_1n.yaml'}]\n"
+        "axes:\n  disturbances.force[0].value[0]: {start: 0.5, stop: 1.5, step: 0.5}\n",
+    )
+    runs = sw.plan(sw.load_sweep(path))
+    assert [r.scenario.disturbances["force"][0]["value"][0] for r in runs] == [0.5, 1.0, 1.5]
+    bad = _sweep(
+        tmp_path,
+        f"scenarios: [{SCENARIOS / 'wind_1n.yaml'}]\naxes:\n  disturbances.force[2].time: [1]\n",
+        "bad.yaml",
+    )
+    with pytest.raises(ConfigError, match=r"bad.yaml: axes.disturbances.force\[2\].time: value 1"):
+        sw.plan(sw.load_sweep(bad))
+
+
 def test_a_vector_component_override_works_on_the_command_line_too():
     from quadmj.scenario import load_scenario
 
