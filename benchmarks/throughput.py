@@ -1,0 +1,208 @@
+# ruff: noqa: E402  (quadmj is imported after the sys.path fallback below)
+"""How many runs a sweep gets through: overheads, start-up and scaling (issue 13, item 7).
+
+Four measurements, each repeated and interleaved (A, B, A, B, ...) so that a change in the load of
+the machine hits both sides of a ratio alike; medians and the min-max spread are reported:
+
+1. **Sweep overhead per run**: K runs of the sweep scenario (default ``noise_mocap`` cut to 10 s,
+   seeds 0..K-1) as a sweep with one job (``quadmj.sweep.run_sweep``: planning, hashing, the
+   journal, the Parquet/CSV table and the summary, plots off) against the same K runs as a bare
+   loop ``for seed: simulate.run(load_scenario(...))`` in the same process. Overhead =
+   sweep / bare - 1 (target <= 5 % for 10 s runs).
+2. **CLI start-up**: ``python -m quadmj.run SCENARIO --set duration=0.001 --no-record`` (a 1 ms
+   run, recording off) against a bare ``python -c "import mujoco"``, fresh interpreters
+   (target <= 2.5x).
+3. **Scaling**: 2K runs with ``--jobs 2`` (the local pool: worker start-up included) against
+   ``--jobs 1`` (target >= 1.8x on 2 free cores).
+4. **Throughput**: from the one-job sweep: runs per core-hour and controlled physics steps per
+   second per core (each step: sensors, reference, controller at its rate, physics, bookkeeping).
+
+Nothing asserts on timings. ``--quick`` is a smoke run (1 s runs, few repeats).
+
+Usage::
+
+    python benchmarks/throughput.py [--quick] [--runs K] [--repeats R] [--out PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parent.parent
+try:
+    import quadmj  # noqa: F401
+except ImportError:  # running from a checkout without an install
+    sys.path.insert(0, str(REPO))
+
+from quadmj import sweep as sw
+from quadmj.scenario import load_scenario
+from quadmj.simulate import run, versions
+
+
+def _sweep_file(d: Path, scenario: Path, duration: float, runs: int) -> Path:
+    p = d / "throughput.yaml"
+    p.write_text(
+        f"name: throughput\nscenarios: [{scenario}]\nset: [duration={duration!r}]\nseeds: {runs}\n"
+    )
+    return p
+
+
+def _bare(scenario: Path, duration: float, runs: int) -> tuple[float, float]:
+    """K runs in a plain loop: (wall time, summed run-loop time)."""
+    t0 = time.perf_counter()
+    loop = 0.0
+    for seed in range(runs):
+        r = run(load_scenario(scenario, [f"duration={duration!r}", f"seed={seed}"]), progress=False)
+        loop += r.wall_s
+    return time.perf_counter() - t0, loop
+
+
+def _swept(sweep_path: Path, out: Path, jobs: int) -> float:
+    t0 = time.perf_counter()
+    sw.run_sweep(sw.load_sweep(sweep_path), out, jobs=jobs, progress=False, plots=False)
+    return time.perf_counter() - t0
+
+
+def _fresh(cmd: list[str]) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True, cwd=REPO)
+    return time.perf_counter() - t0
+
+
+def _interleave(a: Callable[[], float], b: Callable[[], float], repeats: int) -> dict[str, Any]:
+    """Times a and b alternately; the ratio a/b per pair, median and spread."""
+    ta, tb, ratios = [], [], []
+    for _ in range(repeats):
+        x, y = a(), b()
+        ta.append(x)
+        tb.append(y)
+        ratios.append(x / y)
+    return {
+        "a_s": ta,
+        "b_s": tb,
+        "a_median_s": statistics.median(ta),
+        "b_median_s": statistics.median(tb),
+        "ratio_median": statistics.median(ratios),
+        "ratio_min": min(ratios),
+        "ratio_max": max(ratios),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="smoke run: 1 s runs, 2 repeats")
+    p.add_argument("--runs", type=int, default=None, help="runs per measurement (default 8)")
+    p.add_argument("--repeats", type=int, default=None, help="interleaved repeats (default 3)")
+    p.add_argument(
+        "--scenario",
+        type=Path,
+        default=REPO / "scenarios" / "noise_mocap.yaml",
+        help="scenario of the sweep runs (default scenarios/noise_mocap.yaml)",
+    )
+    p.add_argument("--duration", type=float, default=None, help="run length [s] (default 10)")
+    p.add_argument(
+        "--out", type=Path, default=REPO / "benchmarks" / "throughput.json", help="JSON output"
+    )
+    args = p.parse_args(argv)
+    runs = args.runs or (2 if args.quick else 8)
+    repeats = args.repeats or (2 if args.quick else 3)
+    duration = args.duration or (1.0 if args.quick else 10.0)
+    scenario = args.scenario.resolve()
+    py = sys.executable
+    doc: dict[str, Any] = {
+        "machine": f"{platform.platform()}, {os.cpu_count()} CPU(s)",
+        "versions": versions(),
+        "scenario": str(scenario.relative_to(REPO) if scenario.is_relative_to(REPO) else scenario),
+        "duration_s": duration,
+        "runs": runs,
+        "repeats": repeats,
+        "quick": args.quick,
+    }
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        path = _sweep_file(d, scenario, duration, runs)
+        count = [0]
+
+        def sweep_once(jobs: int = 1, file: Path = path) -> float:
+            count[0] += 1
+            return _swept(file, d / f"out{count[0]}", jobs)
+
+        loops: list[float] = []
+
+        def bare_once() -> float:
+            wall, loop = _bare(scenario, duration, runs)
+            loops.append(loop)
+            return wall
+
+        _bare(scenario, duration, 1)  # warm-up: imports, caches
+        over = _interleave(sweep_once, bare_once, repeats)
+        per_run = over["a_median_s"] / runs
+        steps = round(duration / load_scenario(scenario).timestep)
+        doc["sweep_overhead"] = {
+            **over,
+            "overhead_pct_median": 100 * (over["ratio_median"] - 1),
+            "run_loop_s_median": statistics.median(loops),
+            "target_pct": 5.0,
+        }
+        doc["throughput"] = {
+            "per_run_s": per_run,
+            "runs_per_core_hour": 3600.0 / per_run,
+            "controlled_steps_per_s_per_core": steps / per_run,
+        }
+
+        cli = [py, "-m", "quadmj.run", str(scenario), "--set", "duration=0.001", "--no-record"]
+        bare = [py, "-c", "import mujoco"]
+        _fresh(bare)
+        start = _interleave(lambda: _fresh(cli), lambda: _fresh(bare), max(repeats, 5))
+        doc["cli_startup"] = {**start, "target_ratio": 2.5}
+
+        path2 = _sweep_file(d / "", scenario, duration, 2 * runs)
+        scale = _interleave(
+            lambda: sweep_once(1, path2), lambda: sweep_once(2, path2), max(2, repeats - 1)
+        )
+        doc["scaling_2_jobs"] = {
+            **scale,
+            "speedup_median": scale["ratio_median"],
+            "target_speedup": 1.8,
+            "load_average": os.getloadavg(),
+        }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(doc, indent=1) + "\n")
+    o, s, c, t = doc["sweep_overhead"], doc["scaling_2_jobs"], doc["cli_startup"], doc["throughput"]
+    print(f"scenario {doc['scenario']}, {duration:g} s runs, {runs} runs x {repeats} repeats")
+    print(
+        f"sweep overhead per run: {o['overhead_pct_median']:+.1f} % "
+        f"(spread {100 * (o['ratio_min'] - 1):+.1f} .. {100 * (o['ratio_max'] - 1):+.1f} %; "
+        f"target <= 5 %)"
+    )
+    print(
+        f"CLI 1 ms run vs import mujoco: {c['ratio_median']:.2f}x "
+        f"({c['a_median_s']:.2f} s vs {c['b_median_s']:.2f} s; spread {c['ratio_min']:.2f}"
+        f"-{c['ratio_max']:.2f}; target <= 2.5x)"
+    )
+    print(
+        f"2 jobs vs 1: {s['speedup_median']:.2f}x (spread {s['ratio_min']:.2f}-"
+        f"{s['ratio_max']:.2f}; target >= 1.8x; load average {s['load_average'][0]:.1f})"
+    )
+    print(
+        f"throughput, one core: {t['per_run_s']:.3f} s per run, "
+        f"{t['runs_per_core_hour']:.0f} runs per core-hour, "
+        f"{t['controlled_steps_per_s_per_core']:.0f} controlled steps/s"
+    )
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
