@@ -138,7 +138,7 @@ def roa_figure(out: Path) -> dict[str, Any]:
         fontsize=8,
     )
     fig.suptitle(
-        "hierarchical_blf (printed gains), hover, real rotor limits: outcome after 5 s", fontsize=11
+        "hierarchical_blf (printed gains), hover, real rotor limits: outcome after 10 s", fontsize=11
     )
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(out / "roa.png", dpi=110)
