@@ -6,7 +6,7 @@
 Runs ``sweeps/roa.yaml``, ``sweeps/wind_offset.yaml``, ``sweeps/robustness.yaml`` and
 ``sweeps/gusts_noise.yaml`` (each into ``runs/sweeps/<name>/``, started afresh unless ``--resume``:
 the journal only knows the quadmj version, not the code, so a stale one would mix old results
-into new), copies each sweep's ``summary.md``, ``summary.json`` and plots into
+into new), copies each sweep's ``summary.md`` and plots into
 ``docs/results/sweeps/<name>/``, draws the figures the README shows (``roa.png``,
 ``wind_offset.png``, ``robustness.png``) and writes ``docs/results/sweeps/README.md`` with the
 headline numbers, the wall time of every sweep and the command.
@@ -138,7 +138,8 @@ def roa_figure(out: Path) -> dict[str, Any]:
         fontsize=8,
     )
     fig.suptitle(
-        "hierarchical_blf (printed gains), hover, real rotor limits: outcome after 10 s", fontsize=11
+        "hierarchical_blf (printed gains), hover, real rotor limits: outcome after 10 s",
+        fontsize=11,
     )
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(out / "roa.png", dpi=110)
@@ -185,7 +186,7 @@ def wind_figure(out: Path) -> dict[str, Any]:
             "o",
             color=color,
             ms=5,
-            label=f"{form}: measured (final error)",
+            label=f"{form}: measured (error at 10 s, completed runs)",
         )
         if bad:
             ax.plot(
@@ -221,6 +222,11 @@ def wind_figure(out: Path) -> dict[str, Any]:
     return headline
 
 
+def _completion(cell: dict[str, Any]) -> tuple[int, int]:
+    """(runs without an early stop, runs) of a summary cell."""
+    return cell["terminations"].get("completed", 0), cell["runs"]
+
+
 def robustness_figure(out: Path) -> dict[str, Any]:
     import numpy as np
 
@@ -233,19 +239,30 @@ def robustness_figure(out: Path) -> dict[str, Any]:
         sub = {c["axes"]["controller"]: c for c in cells if c["scenario"] == sc}
         ctrls = [k for k in CONTROLLER_ORDER if k in sub]
         x = np.arange(len(ctrls))
-        rate = [sub[k]["success_rate"] for k in ctrls]
-        lo = [sub[k]["wilson95"][0] for k in ctrls]
-        hi = [sub[k]["wilson95"][1] for k in ctrls]
         a = axes[0][j]
-        a.bar(x, rate, color=[f"C{i}" for i in range(len(ctrls))], alpha=0.8)
-        a.errorbar(
-            x, rate, yerr=[np.subtract(rate, lo), np.subtract(hi, rate)], fmt="none", ecolor="k"
-        )
+        for off, label, color, rates in (
+            (-0.2, "no early stop", "0.6", [_completion(sub[k]) for k in ctrls]),
+            (0.2, "thresholds met", "C2", [(sub[k]["passed"], sub[k]["runs"]) for k in ctrls]),
+        ):
+            rate = [kk / n for kk, n in rates]
+            ci = [sw.wilson(kk, n) or (0.0, 0.0) for kk, n in rates]
+            a.bar(x + off, rate, width=0.4, color=color, label=label)
+            a.errorbar(
+                x + off,
+                rate,
+                yerr=[
+                    [r - c[0] for r, c in zip(rate, ci, strict=True)],
+                    [c[1] - r for r, c in zip(rate, ci, strict=True)],
+                ],
+                fmt="none",
+                ecolor="k",
+                capsize=2,
+            )
         a.set_ylim(0, 1.05)
         a.set_xticks(x, ctrls, rotation=25, fontsize=7)
         a.set_title(sc + (" (+ mocap noise)" if sc == "gusts" else ""), fontsize=9)
         if j == 0:
-            a.set_ylabel("success rate (Wilson 95 %)", fontsize=8)
+            a.set_ylabel("share of 100 seeds (Wilson 95 %)", fontsize=8)
         b = axes[1][j]
         key = "position_error_rms_m"
         for i, k in enumerate(ctrls):
@@ -266,6 +283,8 @@ def robustness_figure(out: Path) -> dict[str, Any]:
             k: {
                 "success_rate": sub[k]["success_rate"],
                 "wilson95": sub[k]["wilson95"],
+                "completion_rate": _completion(sub[k])[0] / sub[k]["runs"],
+                "completion_wilson95": sw.wilson(*_completion(sub[k])),
                 "runs": sub[k]["runs"],
                 "early_stops": {
                     t: n for t, n in sub[k]["terminations"].items() if t != "completed"
@@ -279,7 +298,9 @@ def robustness_figure(out: Path) -> dict[str, Any]:
             for k in ctrls
         }
     fig.suptitle("100 seeds per cell, 10 s runs, each scenario's own thresholds", fontsize=11)
-    fig.tight_layout()
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     fig.savefig(out / "robustness.png", dpi=110)
     plt.close(fig)
     return headline
@@ -326,7 +347,7 @@ def main(argv: list[str] | None = None) -> int:
             shutil.rmtree(dest)
         dest.mkdir(parents=True)
         for f in out.iterdir():
-            if f.suffix in (".md", ".png") or f.name == "summary.json":
+            if f.suffix in (".md", ".png"):  # the full tables stay in runs/sweeps/ (MBs)
                 shutil.copy2(f, dest / f.name)
         print(f"{name}: {doc['meta']['runs']} runs in {wall:.0f} s", file=sys.stderr)
     total = time.perf_counter() - t_all
@@ -421,16 +442,23 @@ def _index(meta: dict[str, Any], headline: dict[str, Any], timing: dict[str, Any
         "",
         "![robustness](robustness.png)",
         "",
-        "| scenario | controller | success [95 % CI] | early stops |"
-        " position error RMS median [mm] |",
-        "|---|---|--:|---|--:|",
+        "Two success rates per cell: no early stop (the run completed its 10 s), and every"
+        " threshold of the scenario met (the thresholds were set for the full-length runs, so a"
+        " duration-dependent one, an RMS over a run that starts with a transient, is harder at"
+        " 10 s).",
+        "",
+        "| scenario | controller | no early stop [95 % CI] | thresholds met [95 % CI] |"
+        " early stops | position error RMS median [mm] |",
+        "|---|---|--:|--:|---|--:|",
     ]
     for sc, by in headline["robustness"].items():
         for k, h in by.items():
             ci = h["wilson95"]
+            cc = h["completion_wilson95"]
             stops = ", ".join(f"{t} {n}" for t, n in h["early_stops"].items()) or "–"
             lines.append(
-                f"| `{sc}` | {k} | {h['success_rate']:.2f} [{ci[0]:.2f}, {ci[1]:.2f}] | {stops} | "
+                f"| `{sc}` | {k} | {h['completion_rate']:.2f} [{cc[0]:.2f}, {cc[1]:.2f}] | "
+                f"{h['success_rate']:.2f} [{ci[0]:.2f}, {ci[1]:.2f}] | {stops} | "
                 f"{fmt(h['position_error_rms_mm_median'])} |"
             )
     (DOCS / "README.md").write_text("\n".join(lines) + "\n")
