@@ -257,6 +257,16 @@ def match_tab(titles: Sequence[str], wanted: str) -> str:
     return hits[0]
 
 
+def active_tab_title(blueprint: Any) -> str | None:
+    tabs = _tabs_container(blueprint)
+    if tabs is None or not tabs.contents:
+        return None
+    i = tabs.active_tab
+    if isinstance(i, str):
+        return i
+    return str(tabs.contents[i or 0].name)
+
+
 def with_active_tab(blueprint: Any, title: str) -> Any:
     tabs = _tabs_container(blueprint)
     # by index: rerun resolves a tab *name* only for views, not for containers of views
@@ -438,12 +448,21 @@ def shoot(
                 rec = rr.RecordingStream(app_id, recording_id=rec_id)
                 rec.connect_grpc(f"rerun+http://127.0.0.1:{server.grpc_port}/proxy")
                 try:
+                    shown = active_tab_title(blueprint)
                     for title in chosen:
-                        rec.send_blueprint(with_active_tab(blueprint, title), make_default=False)
-                        rec.flush()
-                        png, rgb = wait_until_drawn(
-                            viewer, server, timeout, previous=rgb, what=f"{rrd.name} tab {title}"
-                        )
+                        if title != shown:  # the tab on screen already: nothing to wait for
+                            rec.send_blueprint(
+                                with_active_tab(blueprint, title), make_default=False
+                            )
+                            rec.flush()
+                            png, rgb = wait_until_drawn(
+                                viewer,
+                                server,
+                                timeout,
+                                previous=rgb,
+                                what=f"{rrd.name} tab {title}",
+                            )
+                            shown = title
                         slug = re.sub(r"[^a-z0-9]+", "_", title.lower()).strip("_")
                         path = out / f"{stem}_{slug}.png"
                         kb = save_png(png, path) / 1024

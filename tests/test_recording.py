@@ -142,8 +142,9 @@ def static_batch(path: Path, entity: str):
 
 
 def blueprint_components(path: Path) -> list[tuple[str, str, list]]:
+    """The components of the file's last blueprint (the refined one sent at close)."""
     reader = RrdReader(path)
-    (store,) = reader.blueprints()
+    store = reader.blueprints()[-1]
     out = []
     for chunk in reader.stream(store=store):
         batch = chunk.to_record_batch()
@@ -525,8 +526,10 @@ def test_series_lines_name_components(written):
 def test_blueprint_is_saved_with_the_paper_views(written):
     path, _ = written
     reader = RrdReader(path)
-    (store,) = reader.blueprints()
-    assert store.application_id == APPLICATION_ID
+    # the layout saved at open (no data yet) and the same layout refined at close
+    stores = reader.blueprints()
+    assert len(stores) == 2
+    assert {s.application_id for s in stores} == {APPLICATION_ID}
     components = blueprint_components(path)
     names = {v[0] for _, f, v in components if f == "ViewBlueprint:display_name"}
     for fragment in (

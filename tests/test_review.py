@@ -207,7 +207,7 @@ def test_a_synthetic_estimator_episode_is_written_with_its_tab(tmp_path):
     }
     path = tmp_path / "est.rrd"
     write_recording(path, Episode("est", np.arange(n) * DT, series, paper_meta(0.5)))
-    (store,) = RrdReader(path).blueprints()
+    store = RrdReader(path).blueprints()[-1]
     names = set()
     for chunk in RrdReader(path).stream(store=store):
         b = chunk.to_record_batch()
@@ -228,3 +228,45 @@ def test_series_names_carry_units():
     assert _component_names("controller/v", 3)[0] == "x (v) [m/s]"
     assert _component_names("rotor/saturated", 1) == ["rotor/saturated (0/1)"]
     assert _component_names("controller/V_p", 1) == ["V_p"]
+
+
+def test_view_data_is_bounded_and_keeps_the_exact_extent():
+    from quadmj.recording.review import VIEW_DATA_ROWS, view_data
+
+    n = 50_001
+    t = np.arange(n) * DT
+    y = np.zeros(n)
+    y[12_345] = 7.0  # a one-row peak the sample may skip; the extent must not
+    data = view_data("demo", t, {"error/position": np.column_stack([y, y, y])}, {})
+    assert data is not None
+    assert data.t.size <= VIEW_DATA_ROWS
+    assert data.extent["error/position"] == (0.0, 7.0)
+    np.testing.assert_allclose(np.diff(data.t), 16 * DT)  # every 16th row: 50001 / 16 <= 4000
+    assert data.t[0] == 0.0
+
+
+def test_legend_goes_where_it_hides_no_data():
+    from quadmj.recording.blueprint import legend_corner
+    from quadmj.recording.review import view_data
+
+    t = np.arange(40_000) * DT
+    step = np.where((t >= 20) & (t < 30), 0.785, 0.0)  # the paper's yaw step and its return
+    data = view_data("demo", t, {"reference/yaw": step}, {})
+    # top right holds the plateau before the return at 30 s, bottom right the zero after it
+    assert legend_corner(data, ["reference/yaw"], None, rows=4) == rrb.Corner2D.LeftTop
+    assert legend_corner(None, ["reference/yaw"], None) == rrb.Corner2D.RightTop
+
+
+def test_flat_series_get_a_minimum_span():
+    from quadmj.recording.review import MIN_SPAN, narrow_ranges, view_data
+
+    n = 3000
+    t = np.arange(n) * DT
+    noise = 1e-17 * np.random.default_rng(0).standard_normal((n, 3))
+    data = view_data("demo", t, {"error/position": noise, "rotor/speed": np.ones((n, 4))}, {})
+    ranges = narrow_ranges(data)
+    lo, hi = ranges["error/position"]
+    assert hi - lo == pytest.approx(MIN_SPAN["m"]) and lo < 0 < hi
+    assert ranges["rotor/speed"] == pytest.approx((1 - 0.01, 1 + 0.01))
+    moving = view_data("demo", t, {"error/position": np.linspace(0, 1, n)[:, None]}, {})
+    assert narrow_ranges(moving) == {}

@@ -24,7 +24,13 @@ import rerun.blueprint as rrb
 
 from quadmj.recording._format import TIMELINE
 from quadmj.recording.events import reference_bounds, scenario_duration, transient_window
-from quadmj.recording.review import MARKERS_ENTITY, derived_shapes
+from quadmj.recording.review import (
+    MARKERS_ENTITY,
+    ViewData,
+    derived_shapes,
+    narrow_ranges,
+    view_data,
+)
 from quadmj.recording.style import series_lines
 
 __all__ = [
@@ -60,8 +66,10 @@ def shapes_of(series: Mapping[str, Any]) -> dict[str, tuple[int, ...]]:
 
 def blueprint_for_episode(episode: Any) -> rrb.Blueprint:
     """The default blueprint of a recording of ``episode`` (what the writer stores)."""
-    shapes = shapes_of(episode.series) if len(episode.t) else {}
-    return build_blueprint(episode.name, shapes, episode.meta)
+    if not len(episode.t):
+        return build_blueprint(episode.name, {}, episode.meta)
+    data = view_data(episode.name, episode.t, episode.series, episode.meta)
+    return build_blueprint(episode.name, shapes_of(episode.series), episode.meta, data=data)
 
 
 def camera(meta: Mapping[str, Any]) -> rrb.EyeControls3D | None:
@@ -82,6 +90,67 @@ def camera(meta: Mapping[str, Any]) -> rrb.EyeControls3D | None:
     )
 
 
+_CORNERS = (  # preference order on ties
+    (rrb.Corner2D.RightTop, True, True),
+    (rrb.Corner2D.RightBottom, True, False),
+    (rrb.Corner2D.LeftTop, False, True),
+    (rrb.Corner2D.LeftBottom, False, False),
+)
+# Legend box estimate, measured on 1600x1000 screenshots: ~23 px per entry, ~36 % of a plot's
+# width in a two-column tab; the tabs share ~870 px of height, ~45 px per view go to its title
+# bar and time axis.
+_LEGEND_WIDTH = 0.36
+_LEGEND_ENTRY_PX = 23.0
+_LEGEND_PAD_PX = 12.0
+_VIEWPORT_PX = 870.0
+_VIEW_CHROME_PX = 45.0
+
+
+def legend_corner(
+    data: ViewData | None,
+    keys: Sequence[str],
+    window: tuple[float, float] | None,
+    y_range: tuple[float, float] | None = None,
+    *,
+    rows: int = 2,
+) -> rrb.Corner2D:
+    """The plot corner whose legend-sized box holds the fewest samples (top right without data)."""
+    if data is None:
+        return rrb.Corner2D.RightTop
+    arrays = [data.values[k] for k in keys if k in data.values]
+    if not arrays:
+        return rrb.Corner2D.RightTop
+    t = data.t
+    keep = np.ones(t.size, dtype=bool) if window is None else (t >= window[0]) & (t <= window[1])
+    if not keep.any():
+        return rrb.Corner2D.RightTop
+    y = np.concatenate([a[keep] for a in arrays], axis=1)
+    x = np.repeat(t[keep][:, None], y.shape[1], axis=1)
+    ok = np.isfinite(y)
+    if not ok.any():
+        return rrb.Corner2D.RightTop
+    x, y = x[ok], y[ok]
+    x0, x1 = window if window is not None else (float(x.min()), float(x.max()))
+    if y_range is None and window is None:  # whole run: the exact extent, peaks included
+        ext = [data.extent[k] for k in keys if k in data.extent]
+        if ext:
+            y_range = (min(e[0] for e in ext), max(e[1] for e in ext))
+    y0, y1 = y_range if y_range is not None else (float(y.min()), float(y.max()))
+    xs = (x - x0) / ((x1 - x0) or 1.0)
+    ys = (y - y0) / ((y1 - y0) or 1.0)
+    plot_px = _VIEWPORT_PX / max(rows, 1) - _VIEW_CHROME_PX
+    entries = sum(a.shape[1] for a in arrays)
+    height = min(0.9, (_LEGEND_ENTRY_PX * entries + _LEGEND_PAD_PX) / plot_px)
+    best, best_count = rrb.Corner2D.RightTop, None
+    for corner, right, top in _CORNERS:
+        in_x = xs >= 1.0 - _LEGEND_WIDTH if right else xs <= _LEGEND_WIDTH
+        in_y = ys >= 1.0 - height if top else ys <= height
+        count = int(np.count_nonzero(in_x & in_y))
+        if best_count is None or count < best_count:
+            best, best_count = corner, count
+    return best
+
+
 def _window(lo: float, hi: float) -> rrb.VisibleTimeRange:
     return rrb.VisibleTimeRange(
         TIMELINE,
@@ -95,6 +164,7 @@ def build_blueprint(
     shapes: Mapping[str, Sequence[int]],
     meta: Mapping[str, Any],
     *,
+    data: ViewData | None = None,
     active_tab: int | None = None,
 ) -> rrb.Blueprint:
     """The review layout of a run with these series (``shapes``: key -> trailing shape).
@@ -102,7 +172,14 @@ def build_blueprint(
     Views list only entities the file will contain: the episode's series and the ``derived/...``
     helper plots of :func:`quadmj.recording.review.derived_shapes`. An empty ``shapes`` (an
     empty episode) gives the 3D view alone.
+
+    ``data`` (:func:`quadmj.recording.review.view_data`, whole-run writes only) refines two
+    things and nothing else: the y axis of a view whose every series is flat to round-off gets a
+    minimum span (:func:`~quadmj.recording.review.narrow_ranges`), and each legend goes to the
+    corner where it covers the fewest samples (without data: top right). All other views
+    auto-scale to their data.
     """
+    narrow = narrow_ranges(data)
     shapes = {k: tuple(v) for k, v in shapes.items()}
     derived = derived_shapes(shapes, meta) if shapes else {}
     present = set(shapes) | set(derived)
@@ -111,6 +188,8 @@ def build_blueprint(
 
     def have(*keys: str) -> list[str]:
         return [f"/{k}" for k in keys if k in present]
+
+    grid = {"rows": 2}  # rows of the tab being built: sets the legend's height in plot units
 
     def plot(
         title: str,
@@ -122,11 +201,21 @@ def build_blueprint(
         kwargs: dict[str, Any] = {}
         if window is not None:
             kwargs["time_ranges"] = [_window(*window)]
+        keys = [c.lstrip("/") for c in contents]
+        y_range = None
+        if keys and all(k in narrow for k in keys):
+            y_range = (min(narrow[k][0] for k in keys), max(narrow[k][1] for k in keys))
+            kwargs["axis_y"] = rrb.ScalarAxis(range=y_range)
+        corner = (
+            legend_corner(data, keys, window, y_range, rows=grid["rows"])
+            if legend
+            else rrb.Corner2D.RightTop
+        )
         return rrb.TimeSeriesView(
             origin="/",
             contents=contents,
             name=title,
-            plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=legend),
+            plot_legend=rrb.PlotLegend(corner=corner, visible=legend),
             **kwargs,
         )
 
@@ -153,6 +242,7 @@ def build_blueprint(
         if rows:
             tabs.append(rrb.Vertical(*rows, name=title))
 
+    grid["rows"] = 2
     # Position (figs. 3-4): each axis against its desired value, then the error.
     per_axis = [
         plot(f"{a} vs {a}_d [m] (fig. 3)", c) for a in "xyz" if (c := have(f"derived/position/{a}"))
@@ -164,6 +254,7 @@ def build_blueprint(
             *pair("Position error e [m] (fig. 4)", have("error/position"), start),
         ],
     )
+    grid["rows"] = 3
     # Filter (figs. 5-6): v against the true velocity error, per axis.
     tab(
         "Filter",
@@ -175,21 +266,19 @@ def build_blueprint(
             )
         ],
     )
-    # Attitude (figs. 7-8): each angle against commanded and desired, then the error.
-    att_window = yaw_window
+    grid["rows"] = 4
+    # Attitude (figs. 7-8): each angle against commanded and desired, then the error. The
+    # transient is the first yaw step after the start when there is one (the paper's at 20 s).
     rows = [
         row
         for a in ("roll", "pitch", "yaw")
-        for row in pair(
-            f"{a} [rad] (fig. 7)",
-            have(f"derived/attitude/{a}") or [],
-            start if a != "yaw" else att_window,
-        )
+        for row in pair(f"{a} [rad] (fig. 7)", have(f"derived/attitude/{a}"), yaw_window)
     ]
     if not rows:  # no commanded/desired attitude (a baseline): the angles themselves
-        rows = pair("Attitude [rad]", have("truth/euler"), start)
-    rows += pair("Attitude error [rad] (fig. 8)", have("controller/attitude_error"), start)
+        rows = pair("Attitude [rad]", have("truth/euler"), yaw_window)
+    rows += pair("Attitude error [rad] (fig. 8)", have("controller/attitude_error"), yaw_window)
     tab("Attitude", rows)
+    grid["rows"] = 2
     # Rotors: speeds as deviation from hover (the four rotors apart), command vs force.
     speed = have("derived/rotor_speed_deviation") or have("rotor/speed")
     speed_title = (
@@ -206,6 +295,7 @@ def build_blueprint(
             start,
         ),
     )
+    grid["rows"] = 3
     # Limits: where the vehicle sits against its limits.
     limits_rows: list[Any] = []
     if "rotor/speed" in present:
@@ -226,15 +316,20 @@ def build_blueprint(
         start,
     )
     tab("Limits", limits_rows)
+    grid["rows"] = 2
     tab(
         "Lyapunov",
-        pair("Lyapunov functions V_p, V_att", have("controller/V_p", "controller/V_att"), start),
+        # one row each: V_p is orders of magnitude above V_att and would flatten it
+        pair("Lyapunov function V_p (position loop)", have("controller/V_p"), start)
+        + pair("Lyapunov function V_att (attitude loop)", have("controller/V_att"), yaw_window),
     )
+    grid["rows"] = 2
     tab(
         "Disturb.",
         [plot("Disturbance force [N]", c) for c in [have("disturbance/force")] if c]
         + [plot("Disturbance torque [N m]", c) for c in [have("disturbance/torque")] if c],
     )
+    grid["rows"] = 3
     est_rows = pair("Attitude estimate error [rad]", have("error/attitude_estimate"), start) + pair(
         "Gyro bias: estimate vs its error [rad/s]",
         have("estimator/gyro_bias", "error/gyro_bias_estimate"),

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -39,15 +40,38 @@ from quadmj.recording._format import TIMELINE, _nanoseconds, _rotor_speed_limits
 from quadmj.recording.events import Event, scenario_events
 from quadmj.recording.style import (
     ACTUAL_COLOR,
+    AGGREGATION,
     BOUND_COLOR,
     COMMANDED_COLOR,
     DESIRED_COLOR,
     _component_colors,
+    rotor_widths,
+    unit,
 )
 
-__all__ = ["MARKERS_ENTITY", "ReviewWriter", "derived_shapes"]
+__all__ = [
+    "MARKERS_ENTITY",
+    "ReviewWriter",
+    "ViewData",
+    "derived_shapes",
+    "narrow_ranges",
+    "view_data",
+]
 
 MARKERS_ENTITY = "markers"
+
+MARGIN_MARK_BELOW = 1e-3
+"""The barrier-margin minimum is marked only when the margin fell below 1 by more than this."""
+
+# Narrowest y span of a view [unit]: a series flat to round-off (x, y of the paper scenario: 1e-17)
+# is shown on this span around its value instead of being blown up to fill the plot.
+MIN_SPAN = {"m": 2e-3, "m/s": 2e-3, "rad": 2e-3, "rad/s": 2e-2, "N": 2e-2, "N m": 2e-3}
+_DERIVED_UNITS = {
+    "derived/position/": "m",
+    "derived/filter/": "m/s",
+    "derived/attitude/": "rad",
+    "derived/rotor_speed_deviation": "rad/s",
+}
 
 _AXES = ("x", "y", "z")
 _ANGLES = ("roll", "pitch", "yaw")
@@ -119,6 +143,12 @@ class ReviewWriter:
         self._margin_min: tuple[float, float, str] | None = None
         self._error_max: tuple[float, float, str] | None = None
         self._guard_first: float | None = None
+        # a bounded sample of what the views plot, for the blueprint sent at close
+        self._rows = 0
+        self._stride = 1  # a power of two: the sample holds the rows with index % stride == 0
+        self._sample_t: list[np.ndarray] = []
+        self._sample: dict[str, list[np.ndarray]] = {}
+        self._extent: dict[str, tuple[float, float]] = {}
 
     # --- styling ---------------------------------------------------------------------------------
 
@@ -129,6 +159,7 @@ class ReviewWriter:
                 rec.log(
                     f"derived/position/{a}",
                     rr.SeriesLines(
+                        aggregation_policy=AGGREGATION,
                         names=[f"{a} actual [m]", f"{a}_d desired [m]"],
                         colors=[ACTUAL_COLOR, DESIRED_COLOR],
                         widths=[2.5, 1.5],
@@ -139,6 +170,7 @@ class ReviewWriter:
                 rec.log(
                     f"derived/filter/{a}",
                     rr.SeriesLines(
+                        aggregation_policy=AGGREGATION,
                         names=[f"v_{a} filter output [m/s]", f"{a} true velocity error [m/s]"],
                         colors=[ACTUAL_COLOR, DESIRED_COLOR],
                         widths=[2.5, 1.5],
@@ -150,6 +182,7 @@ class ReviewWriter:
                 rec.log(
                     f"derived/attitude/{a}",
                     rr.SeriesLines(
+                        aggregation_policy=AGGREGATION,
                         names=[f"{a} {label} [rad]" for _, label, _, _ in self._attitude],
                         colors=[c for _, _, c, _ in self._attitude],
                         widths=[w for _, _, _, w in self._attitude],
@@ -161,9 +194,10 @@ class ReviewWriter:
             rec.log(
                 "derived/rotor_speed_deviation",
                 rr.SeriesLines(
+                    aggregation_policy=AGGREGATION,
                     names=[f"r{i + 1} - hover [rad/s]" for i in range(k)],
                     colors=_component_colors("rotor/speed", k),
-                    widths=1.5,
+                    widths=rotor_widths(k),
                 ),
                 static=True,
             )
@@ -171,7 +205,10 @@ class ReviewWriter:
             rec.log(
                 "derived/rotor_speed_limits",
                 rr.SeriesLines(
-                    names=["w_min [rad/s]", "w_max [rad/s]"], colors=[BOUND_COLOR] * 2, widths=1.5
+                    aggregation_policy=AGGREGATION,
+                    names=["w_min [rad/s]", "w_max [rad/s]"],
+                    colors=[BOUND_COLOR] * 2,
+                    widths=1.5,
                 ),
                 static=True,
             )
@@ -194,29 +231,74 @@ class ReviewWriter:
             self._t0 = float(t[0])
         self._t_last = float(t[-1])
         times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(t))
+        derived = self.derived_arrays(series)
+        for entity, values in derived.items():
+            rec.send_columns(entity, indexes=[times], columns=_columns(values))
+        self._track(t, series)
+        self._keep_sample(t, series, derived)
+
+    def _keep_sample(
+        self, t: np.ndarray, series: Mapping[str, np.ndarray], derived: Mapping[str, np.ndarray]
+    ) -> None:
+        """Every ``stride``-th row (the stride doubles to keep <= VIEW_DATA_ROWS) and extents."""
+        n = t.size
+        rows = self._rows + np.arange(n)
+        self._rows += n
+        values = {k: np.asarray(v, dtype=np.float64).reshape(n, -1) for k, v in series.items()}
+        values |= derived
+        for entity, arr in values.items():
+            finite = arr[np.isfinite(arr)]
+            if finite.size:
+                lo, hi = float(finite.min()), float(finite.max())
+                old = self._extent.get(entity)
+                self._extent[entity] = (
+                    (lo, hi) if old is None else (min(old[0], lo), max(old[1], hi))
+                )
+        keep = rows % self._stride == 0
+        self._sample_t.append(t[keep].copy())
+        for entity, arr in values.items():
+            self._sample.setdefault(entity, []).append(arr[keep].copy())
+        while self._rows / self._stride > VIEW_DATA_ROWS:
+            # the sample holds rows 0, s, 2s, ...: every second one is a multiple of 2s
+            self._stride *= 2
+            t_all = np.concatenate(self._sample_t)
+            sel = np.arange(t_all.size) % 2 == 0
+            self._sample_t = [t_all[sel]]
+            self._sample = {k: [np.concatenate(v)[sel]] for k, v in self._sample.items()}
+
+    def view_data(self) -> ViewData | None:
+        """The sample of the run so far, for :func:`~quadmj.recording.blueprint.build_blueprint`."""
+        if not self._sample_t:
+            return None
+        return ViewData(
+            np.concatenate(self._sample_t),
+            {k: np.concatenate(v) for k, v in self._sample.items()},
+            dict(self._extent),
+        )
+
+    def derived_arrays(self, series: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The helper plots' rows (entity -> (rows, columns)) for these rows of the series."""
         d = self.derived
-
-        def send(entity: str, cols: list[np.ndarray]) -> None:
-            rec.send_columns(entity, indexes=[times], columns=_columns(np.column_stack(cols)))
-
+        out: dict[str, np.ndarray] = {}
         for i, a in enumerate(_AXES):
             if f"derived/position/{a}" in d:
-                send(
-                    f"derived/position/{a}",
-                    [series["truth/position"][:, i], series["reference/position"][:, i]],
+                out[f"derived/position/{a}"] = np.column_stack(
+                    [series["truth/position"][:, i], series["reference/position"][:, i]]
                 )
             if f"derived/filter/{a}" in d:
                 de = series["truth/velocity"][:, i] - series["reference/velocity"][:, i]
-                send(f"derived/filter/{a}", [series["controller/v"][:, i], de])
+                out[f"derived/filter/{a}"] = np.column_stack([series["controller/v"][:, i], de])
         for i, a in enumerate(_ANGLES):
             if f"derived/attitude/{a}" in d:
-                send(f"derived/attitude/{a}", [series[key][:, i] for key, *_ in self._attitude])
+                out[f"derived/attitude/{a}"] = np.column_stack(
+                    [series[key][:, i] for key, *_ in self._attitude]
+                )
         if "derived/rotor_speed_deviation" in d:
             speed = np.asarray(series["rotor/speed"], dtype=np.float64)
             hover = self._hover(speed, np.asarray(series["rotor/force"], dtype=np.float64))
             if hover is not None:
-                send("derived/rotor_speed_deviation", [speed - hover])
-        self._track(t, series)
+                out["derived/rotor_speed_deviation"] = speed - hover
+        return out
 
     def _hover(self, speed: np.ndarray, force: np.ndarray) -> float | None:
         """Hover speed sqrt(m g / 4 / k), with k = force / speed^2 read from the data."""
@@ -301,7 +383,7 @@ class ReviewWriter:
             out.append(Event(end, "saturation", "rotors leave saturation (first interval)"))
         if self._guard_first is not None:
             out.append(Event(self._guard_first, "guard", "thrust guard acts (first)", "WARN"))
-        if self._margin_min is not None:
+        if self._margin_min is not None and self._margin_min[0] < 1.0 - MARGIN_MARK_BELOW:
             value, t, axis = self._margin_min
             out.append(Event(t, "barrier", f"barrier margin minimum {value:.3f} ({axis})"))
         if self._error_max is not None:
@@ -316,9 +398,23 @@ class ReviewWriter:
         return sorted(out, key=lambda e: e.t)
 
     def close(self, rec: rr.RecordingStream, meta: Mapping[str, Any] | None = None) -> None:
-        """Constant limit lines over the run and the markers; ``meta``: the final meta."""
+        """Constant limit lines over the run, the markers, and the refined blueprint.
+
+        ``meta``: the final meta. The blueprint saved when the file was opened knew no data; the
+        one sent here is the same layout with legends in their emptiest corners and minimum spans
+        for flat series (:func:`~quadmj.recording.blueprint.build_blueprint` with ``data``). It
+        becomes the file's default: the viewer shows the last default blueprint it receives.
+        """
         if self._t0 is None or self._t_last is None:
             return
+        from quadmj.recording.blueprint import build_blueprint  # blueprint imports this module
+
+        final = dict(self.meta) if meta is None else dict(meta)
+        rec.send_blueprint(
+            build_blueprint(self.name, self.shapes, final, data=self.view_data()),
+            make_active=True,
+            make_default=True,
+        )
         ends = np.unique([self._t0, self._t_last])
         times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(ends))
         limits = _rotor_speed_limits(self.meta)
@@ -338,3 +434,53 @@ class ReviewWriter:
                     text=[e.text for e in events], level=[e.level for e in events]
                 ),
             )
+
+
+@dataclass(frozen=True)
+class ViewData:
+    """What the blueprint may know of the data (known at the end of a run).
+
+    ``t`` [s] and ``values`` (entity -> (rows, columns) float64: the series and the helper
+    plots): every ``stride``-th row, at most :data:`VIEW_DATA_ROWS`; ``extent``: entity ->
+    (min, max) of its finite values over *every* row (the sample may miss a narrow peak).
+    """
+
+    t: np.ndarray
+    values: Mapping[str, np.ndarray]
+    extent: Mapping[str, tuple[float, float]]
+
+
+VIEW_DATA_ROWS = 4000
+
+
+def view_data(
+    name: str, t: np.ndarray, series: Mapping[str, np.ndarray], meta: Mapping[str, Any]
+) -> ViewData | None:
+    """The :class:`ViewData` of a whole run (None for an empty one), as a writer collects it."""
+    t = np.asarray(t, dtype=np.float64).reshape(-1)
+    review = ReviewWriter(name, {k: np.shape(v)[1:] for k, v in series.items()}, meta)
+    for start in range(0, t.size, 4096):
+        part = {k: np.asarray(v)[start : start + 4096] for k, v in series.items()}
+        review._keep_sample(t[start : start + 4096], part, review.derived_arrays(part))
+    return review.view_data()
+
+
+def narrow_ranges(data: ViewData | None) -> dict[str, tuple[float, float]]:
+    """Y ranges for the entities whose data span less than :data:`MIN_SPAN` of their unit.
+
+    Every other entity is left to the viewer's auto-scaling (the data set the scale).
+    """
+    out: dict[str, tuple[float, float]] = {}
+    if data is None:
+        return out
+    for entity, (lo, hi) in data.extent.items():
+        u = unit(entity)
+        if u is None:
+            u = next((v for k, v in _DERIVED_UNITS.items() if entity.startswith(k)), None)
+        span = MIN_SPAN.get(u or "")
+        if span is None:
+            continue
+        if hi - lo < span:
+            mid = 0.5 * (lo + hi)
+            out[entity] = (mid - span / 2, mid + span / 2)
+    return out

@@ -90,6 +90,9 @@ _SCALAR_STYLE: dict[str, Color] = {
     "error/tilt_estimate": DESIRED_COLOR,
 }
 _QUALIFIED_ROOTS = ("truth", "reference", "measurement", "error", "estimator")
+AGGREGATION = rr.components.AggregationPolicy.MinMax
+"""Zoomed-out plots draw each pixel column's min and max: a 0.1 m/s peak of a 40 s run stays
+visible (the viewer's default averaging flattens it)."""
 
 
 def unit(key: str) -> str | None:
@@ -152,13 +155,22 @@ def _component_colors(key: str, k: int) -> list[Color]:
     return [(round(r), round(g), round(b)) for r, g, b in base]
 
 
+ROTOR_WIDTHS = (4.0, 3.0, 2.0, 1.2)
+"""Rotor lines r1..r4 get decreasing widths: rotors that coincide (r1 = r3 and r2 = r4 in a pure
+yaw manoeuvre) show as nested stripes instead of one colour hiding the other."""
+
+
+def rotor_widths(k: int) -> list[float]:
+    return [ROTOR_WIDTHS[i] if i < len(ROTOR_WIDTHS) else 1.0 for i in range(k)]
+
+
 def _component_widths(key: str, k: int) -> list[float]:
     if k == 1 and key in _FLAG_STYLE:
         return [_FLAG_STYLE[key][1]]
     if key == "rotor/command":
-        return [1.0] * k  # thin over the (thicker) force it is compared with
-    if key in ("rotor/force", "controller/force_unsaturated"):
-        return [2.5] * k
+        return [1.0] * k  # thin and dark over the force it is compared with
+    if key.startswith("rotor/") or key == "controller/force_unsaturated":
+        return rotor_widths(k)
     return [1.5] * k
 
 
@@ -168,4 +180,54 @@ def series_lines(key: str, k: int) -> rr.SeriesLines:
         names=_component_names(key, k),
         colors=_component_colors(key, k),
         widths=_component_widths(key, k),
+        aggregation_policy=AGGREGATION,
+    )
+
+
+# --- 3D scene -------------------------------------------------------------------------------------
+
+ACTUAL_PATH_RADIUS_M = 0.006
+DESIRED_PATH_RADIUS_M = 0.0025
+DESIRED_BEAD_RADIUS_M = 0.011  # beads stick out of the actual path where the two coincide
+DESIRED_BEAD_SPACING_M = 0.04
+_MAX_BEADS = 400
+BODY_AXIS_RADIUS_M = 0.008
+_AXIS_COLORS = [(228, 26, 28), (55, 160, 60), (40, 100, 220)]  # body x, y, z
+
+
+def actual_path(points: np.ndarray) -> rr.LineStrips3D:
+    """The flown path: thin, opaque, blue (paper fig. 9)."""
+    return rr.LineStrips3D([points], colors=[ACTUAL_COLOR], radii=[ACTUAL_PATH_RADIUS_M])
+
+
+def desired_path(points: np.ndarray) -> rr.LineStrips3D:
+    """The reference path: a thin red line (its beads: :func:`desired_beads`)."""
+    return rr.LineStrips3D([points], colors=[DESIRED_COLOR], radii=[DESIRED_PATH_RADIUS_M])
+
+
+def desired_beads(points: np.ndarray) -> rr.Points3D:
+    """Red beads along the reference path, equally spaced in arc length (a dashed look).
+
+    Wider than the actual path, so that both show where the vehicle flies on its reference.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if p.shape[0] < 2:
+        return rr.Points3D(p, colors=[DESIRED_COLOR], radii=[DESIRED_BEAD_RADIUS_M])
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]
+    spacing = max(DESIRED_BEAD_SPACING_M, s[-1] / _MAX_BEADS)
+    at = np.arange(0.0, s[-1] + 1e-12, spacing) if s[-1] > 0 else np.zeros(1)
+    beads = np.column_stack([np.interp(at, s, p[:, i]) for i in range(3)])
+    return rr.Points3D(beads, colors=[DESIRED_COLOR], radii=[DESIRED_BEAD_RADIUS_M])
+
+
+def body_axes(arm_m: float) -> rr.Arrows3D:
+    """Body axes x (red), y (green), z (blue) as arrows 1.4 arm lengths long."""
+    length = 1.4 * arm_m
+    return rr.Arrows3D(
+        origins=np.zeros((3, 3)),
+        vectors=np.eye(3) * length,
+        colors=_AXIS_COLORS,
+        radii=[BODY_AXIS_RADIUS_M] * 3,
+        labels=["x_b", "y_b", "z_b"],
+        show_labels=False,
     )

@@ -20,9 +20,8 @@ from quadmj.recording._format import (
     _safe_name,
     _unique,
 )
+from quadmj.recording.style import actual_path, body_axes, desired_beads, desired_path
 
-_ACTUAL_PATH_COLOR = (40, 100, 220)  # paper figure 9: trajectory blue ...
-_DESIRED_PATH_COLOR = (228, 26, 28)  # ... desired trajectory red
 _THRUST_COLOR = (255, 170, 0)
 _THRUST_SATURATED_COLOR = (230, 20, 20)
 
@@ -225,7 +224,7 @@ class SceneWriter:
         self.v = v = vehicle or _Vehicle()
         self.stride = max(1, int(stride))
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        rec.log("world/quadrotor/axes", rr.TransformAxes3D(0.5 * v.size), static=True)
+        rec.log("world/quadrotor/axes", body_axes(v.size), static=True)
         for leaf, arch in v.geoms:
             rec.log(f"world/quadrotor/{leaf}", arch, static=True)
         self.pos_key = "truth/position" if shapes.get("truth/position") == (3,) else None
@@ -274,21 +273,11 @@ class SceneWriter:
         if not self.poses:
             return
         if self.pos_key is not None:
-            rec.log(
-                "world/path/actual",
-                rr.LineStrips3D(
-                    [np.concatenate(self.actual)], colors=[_ACTUAL_PATH_COLOR], radii=[0.004]
-                ),
-                static=True,
-            )
+            rec.log("world/path/actual", actual_path(np.concatenate(self.actual)), static=True)
         if self.ref_key is not None:
-            rec.log(
-                "world/path/desired",
-                rr.LineStrips3D(
-                    [np.concatenate(self.desired)], colors=[_DESIRED_PATH_COLOR], radii=[0.003]
-                ),
-                static=True,
-            )
+            desired = np.concatenate(self.desired)
+            rec.log("world/path/desired", desired_path(desired), static=True)
+            rec.log("world/path/desired_beads", desired_beads(desired), static=True)
         if self.scale is not None:
             rec.send_property(
                 _THRUST_PROPERTY, rr.AnyValues(metres_per_newton=_arrow_scalar(self.scale))
