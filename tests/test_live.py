@@ -199,7 +199,8 @@ def test_connect_streams_the_run_as_the_file_has_it(server, tmp_path):
     for key in a:
         np.testing.assert_array_equal(b[key], a[key], err_msg=key)
     assert [r.recording_id for r in got.recordings()] == [r.recording_id for r in sent.recordings()]
-    assert len(got.blueprints()) == 1 == len(sent.blueprints())  # the same default blueprint
+    # the same default blueprints: the layout saved at open and the one refined at close
+    assert len(got.blueprints()) == 2 == len(sent.blueprints())
 
 
 def test_connect_to_nothing_fails_before_the_run(tmp_path):
