@@ -5,6 +5,8 @@ that a run never spends minutes simulating only to find that it cannot write its
 
 * :func:`check_output_dir`: ``--out`` can be created and written (a temporary file is created
   and removed there).
+* :func:`check_recording_enabled`: the ``RERUN`` environment variable does not disable the
+  recorder (``RERUN=off`` would fail every write after the physics).
 * :func:`check_output_names`: ``<name>.metrics.json`` and ``<name>.rrd`` are valid file names on
   that file system (no ``/`` or NUL, at most ``NAME_MAX`` bytes with room for a temporary name).
 * :func:`check_model`: ``plant.model`` is a regular, well-formed XML file whose root is
@@ -38,6 +40,7 @@ __all__ = [
     "check_model",
     "check_output_dir",
     "check_output_names",
+    "check_recording_enabled",
     "check_resources",
     "estimate",
     "memory_available",
@@ -94,6 +97,27 @@ def check_output_dir(out: Path) -> None:
         raise ConfigError("", f"{out}: not writable: {_os_problem(err)}", "--out") from None
     os.close(fd)
     os.unlink(name)
+
+
+RERUN_OFF_VALUES = ("0", "false", "off")
+"""Values of the ``RERUN`` environment variable that disable Rerun logging (rerun's own rule:
+case-insensitive; "1", "true", "on" enable it, anything else leaves the default, enabled)."""
+
+
+def check_recording_enabled() -> None:
+    """Refuses to start runs that must write ``.rrd`` files while ``RERUN`` disables Rerun.
+
+    Raises:
+      ConfigError: (source ``RERUN``, the environment variable).
+    """
+    value = os.environ.get("RERUN")
+    if value is not None and value.strip().lower() in RERUN_OFF_VALUES:
+        raise ConfigError(
+            "",
+            f"expected Rerun logging enabled to write the .rrd recordings, got RERUN={value!r}; "
+            "unset it, or pass --no-record",
+            "RERUN",
+        )
 
 
 def _name_max(out: Path) -> int:

@@ -313,6 +313,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     # 2. Pre-flight: nothing runs before the outputs, the models and the resources are known good.
     if out is not None and loaded:
+        preflight.check_recording_enabled()
         preflight.check_output_dir(out)
     ready = []
     models_ok: set[Path] = set()

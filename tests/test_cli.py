@@ -176,6 +176,22 @@ def test_a_non_writable_out_is_found_before_any_physics(capsys, tmp_path, no_phy
     assert err == [f"error: --out: {out}: not writable: Permission denied"]
 
 
+def test_rerun_off_is_found_before_any_physics(capsys, tmp_path, no_physics, monkeypatch):
+    monkeypatch.setenv("RERUN", "off")
+    code, err, _ = cli(capsys, SCENARIOS / "hover_yaw.yaml", "--out", tmp_path)
+    assert code == 2
+    assert err == [
+        "error: RERUN: expected Rerun logging enabled to write the .rrd recordings, got "
+        "RERUN='off'; unset it, or pass --no-record"
+    ]
+
+
+def test_rerun_off_with_no_record_runs(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("RERUN", "off")
+    code, err, _ = cli(capsys, SCENARIOS / "hover_yaw.yaml", *SHORT, "--no-record")
+    assert code in (0, 1) and err == []
+
+
 def test_a_name_too_long_for_the_file_system(capsys, tmp_path, no_physics):
     code, err, _ = cli(
         capsys, SCENARIOS / "hover_yaw.yaml", "--set", "name=" + "n" * 250, "--out", tmp_path
