@@ -16,10 +16,16 @@ warm-up), on the scenario given (default ``scenarios/hover_yaw.yaml``, RK4 at 1 
      row of the step's floats packed into the preallocated buffer, as the run loop does it); the
      post-loop assembly (episode arrays + metrics: ``simulate.run`` minus build and loop);
   g. the whole closed loop: ``simulate.run`` without file output (the loop alone, and everything
-     after the build), and with the ``.rrd`` and metrics JSON written as ``python -m quadmj.run``
-     does; per step, as a ratio to (a) and as a realtime factor. The residual "loop minus
-     (b)-(e)" is what the loop costs beyond its parts timed alone: buffering, bookkeeping,
-     termination checks, and the parts running slower together than alone (shared caches).
+     after the build), and with the ``.rrd`` streamed during the run and the metrics JSON
+     written as ``python -m quadmj.run`` does; per step, as a ratio to (a) and as a realtime
+     factor. The residual "loop minus (b)-(e)" is what the loop costs beyond its parts timed
+     alone: buffering, bookkeeping, termination checks, and the parts running slower together
+     than alone (shared caches);
+  h. the headline ratio, interleaved: the bare step (a) and the closed loop (g, loop only, no
+     episode kept) timed alternately in this process, ``--alternations`` times (7; 3 with
+     ``--quick``); the median of the per-alternation ratios loop / bare, with its spread. On a
+     shared machine the load drifts; a ratio of two timings taken back to back drifts far less
+     than either timing.
 
 Start-up (importing quadmj and rerun in a fresh interpreter, and compiling the scenario's model)
 is reported separately and is not part of any per-step number.
@@ -62,9 +68,9 @@ except ImportError:  # running from a checkout without an install
 import mujoco
 import numpy as np
 
+from quadmj.outputs import RunOutputs
 from quadmj.plant import apply_overrides, load_spec
 from quadmj.recording import write_recording
-from quadmj.run import write_outputs
 from quadmj.scenario import SensorConfig, SensorsConfig, load_scenario
 from quadmj.sensors import SensorLayer
 from quadmj.simulate import build, run
@@ -351,7 +357,13 @@ def row_buffering(sc, n: int, repeats: int) -> dict[str, Any]:
 
 
 def closed_loop(sc, repeats: int, tmp: Path) -> tuple[dict[str, Any], Any]:
-    """(g) ``simulate.run`` without and with file output; returns the numbers and a result."""
+    """(g) ``simulate.run`` without and with file output; returns the numbers and a result.
+
+    "loop" is ``Result.wall_s`` (the physics loop without its sinks); "run" is everything after
+    the build with the episode kept in memory (the Python API's default); "with files" is the
+    CLI's path: no episode, the ``.rrd`` streamed to a temporary file during the run, then the
+    metrics written and both renamed into place (quadmj.outputs).
+    """
     loop, whole, post, files = [], [], [], []
     result = None
     for k in range(1 + repeats):
@@ -359,7 +371,9 @@ def closed_loop(sc, repeats: int, tmp: Path) -> tuple[dict[str, Any], Any]:
         t0 = time.perf_counter()
         result = run(sc, progress=False)
         t1 = time.perf_counter()
-        write_outputs(result, tmp)
+        with RunOutputs(tmp, sc.name) as outputs:
+            streamed = run(sc, progress=False, keep_episode=False, recording=outputs.rrd_tmp)
+            outputs.commit(streamed.to_json())
         t2 = time.perf_counter()
         n = len(result.episode)
         if k == 0:
@@ -367,7 +381,7 @@ def closed_loop(sc, repeats: int, tmp: Path) -> tuple[dict[str, Any], Any]:
         loop.append(result.wall_s / n * 1e6)
         whole.append((t1 - t0 - result.startup_s) / n * 1e6)
         post.append((t1 - t0 - result.startup_s - result.wall_s) / n * 1e6)
-        files.append((t2 - t0 - result.startup_s) / n * 1e6)
+        files.append((t2 - t1 - streamed.startup_s) / n * 1e6)
     assert result is not None
     return {
         "loop": _summary(loop),
@@ -377,6 +391,50 @@ def closed_loop(sc, repeats: int, tmp: Path) -> tuple[dict[str, Any], Any]:
         "steps": len(result.episode),
         "termination": result.termination.value,
     }, result
+
+
+def interleaved(sc, model: mujoco.MjModel, alternations: int) -> dict[str, Any]:
+    """(h) The bare step and the closed loop, alternately, in this process: median ratio.
+
+    Each alternation times ``mj_step`` over as many steps as the scenario has (from the
+    ``hover`` keyframe), then one ``simulate.run`` of the scenario without an episode or files
+    (its ``wall_s``: the loop). One warm-up alternation is not counted.
+    """
+    data = mujoco.MjData(model)
+    key = model.key("hover").id
+    step = mujoco.mj_step
+    n = round(sc.duration / sc.timestep)
+    bare, loop, ratio = [], [], []
+    for k in range(1 + alternations):
+        mujoco.mj_resetDataKeyframe(model, data, key)
+        mujoco.mj_forward(model, data)
+        gc.collect()
+        t0 = time.perf_counter()
+        for _ in range(n):
+            step(model, data)
+        b = (time.perf_counter() - t0) / n * 1e6
+        gc.collect()
+        result = run(sc, progress=False, keep_episode=False)
+        steps = round(result.metrics["simulated_time_s"] / sc.timestep)
+        lp = result.wall_s / steps * 1e6
+        if k == 0:
+            continue
+        bare.append(b)
+        loop.append(lp)
+        ratio.append(lp / b)
+    med = statistics.median(ratio)
+    return {
+        "alternations": alternations,
+        "bare_us": [round(x, 4) for x in bare],
+        "loop_us": [round(x, 4) for x in loop],
+        "ratios": [round(x, 4) for x in ratio],
+        "ratio_median": med,
+        "ratio_min": min(ratio),
+        "ratio_max": max(ratio),
+        "ratio_spread_pct": 100.0 * (max(ratio) - min(ratio)) / med,
+        "loop_us_median": statistics.median(loop),
+        "bare_us_median": statistics.median(bare),
+    }
 
 
 STARTUP_SNIPPET = r"""
@@ -431,7 +489,9 @@ def _euler_model(sc) -> mujoco.MjModel:
     return spec.compile()
 
 
-def measure_all(scenario_path: Path, quick: bool, repeats: int | None) -> dict[str, Any]:
+def measure_all(
+    scenario_path: Path, quick: bool, repeats: int | None, alternations: int | None = None
+) -> dict[str, Any]:
     overrides = [f"duration={QUICK_DURATION_S}"] if quick else []
     sc = load_scenario(scenario_path, overrides)
     reps = repeats or (3 if quick else 7)
@@ -461,6 +521,7 @@ def measure_all(scenario_path: Path, quick: bool, repeats: int | None) -> dict[s
             "bare_mj_step_euler": bare_step(_euler_model(sc), n_micro, reps),
             "bare_mj_forward": bare_forward(model, n_micro, reps),
         }
+        inter = interleaved(sc, model, alternations or (3 if quick else 7))
     # What the loop spends beyond the parts (b)-(e) timed on their own: row buffering,
     # termination checks, tick bookkeeping, the loop itself, and the parts running slower in the
     # loop than alone (caches shared with MuJoCo and with each other).
@@ -491,6 +552,7 @@ def measure_all(scenario_path: Path, quick: bool, repeats: int | None) -> dict[s
         "termination": loop["termination"],
         "parts": parts,
         "info": info,
+        "interleaved": inter,
         "startup": startup(scenario_path, 1 if quick else 3),
         "target": {
             "closed_loop_with_files_ratio": parts["g_closed_loop_with_files"]["ratio_to_bare"],
@@ -535,7 +597,7 @@ LABELS = {
     "g_loop_residual": "(g) loop minus (b)-(e) (residual)",
     "g_closed_loop_loop_only": "(g) closed loop, run loop only",
     "g_closed_loop_run": "(g) closed loop, simulate.run (no start-up)",
-    "g_closed_loop_with_files": "(g) closed loop + .rrd + metrics",
+    "g_closed_loop_with_files": "(g) closed loop, streamed .rrd + metrics",
 }
 
 
@@ -568,6 +630,13 @@ def report(res: dict[str, Any]) -> str:
         f"load scenario {s['load_scenario_s'] * 1e3:.0f} ms, "
         f"build + compile {s['build_compile_s'] * 1e3:.0f} ms"
     )
+    h = res["interleaved"]
+    lines.append(
+        f"(h) interleaved, {h['alternations']} alternations: closed loop / bare = "
+        f"{h['ratio_median']:.3f} (median; min {h['ratio_min']:.3f}, max {h['ratio_max']:.3f}, "
+        f"spread {h['ratio_spread_pct']:.1f} %); loop {h['loop_us_median']:.2f} us/step, "
+        f"bare {h['bare_us_median']:.2f} us/step"
+    )
     tgt = res["target"]
     lines.append(
         f"closed loop with files = {tgt['closed_loop_with_files_ratio']:.2f} x the bare "
@@ -583,8 +652,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON output path")
     p.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML")
     p.add_argument("--repeats", type=int, default=None, help="timed repeats per part")
+    p.add_argument(
+        "--alternations", type=int, default=None, help="bare/loop alternations for (h) (7)"
+    )
     args = p.parse_args(argv)
-    res = measure_all(args.scenario, args.quick, args.repeats)
+    res = measure_all(args.scenario, args.quick, args.repeats, args.alternations)
     print(report(res))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(res, indent=2, allow_nan=False) + "\n")

@@ -11,6 +11,9 @@ What happens in one :meth:`Plant.step` (state x_i at time t_i, command u_i alrea
 2. ``mj_forward`` at the new state, so that ``data.sensordata`` describes x_{i+1}. (``mj_step``
    leaves the sensors of the state it started from.) The accelerometer then reads the specific
    force with the command still held from step i, which is what a real IMU sees at that instant.
+
+Under RK4, step 1 is done as ``mj_step`` does it minus the work already done by the previous
+step's ``mj_forward`` (see :meth:`Plant.step`): bit-identical, about 1 us cheaper per step.
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ NUMERIC_IR = "rotor_inertia"
 NUMERIC_W = "rotor_speed_range"
 # Spin direction of each rotor along +zB: 1 and 3 clockwise seen from above (-zB), 2 and 4 ccw.
 SPIN = (-1.0, 1.0, -1.0, 1.0)
+
+_STAGE_VEL = mujoco.mjtStage.mjSTAGE_VEL
 
 INTEGRATORS = {
     "RK4": mujoco.mjtIntegrator.mjINT_RK4,
@@ -289,6 +294,7 @@ class Plant:
         if self.act_ids != (0, 1, 2, 3):
             raise ModelError("the four thrust actuators must be the model's first actuators")
         self._has_act = model.na > 0
+        self._rk4 = int(model.opt.integrator) == int(mujoco.mjtIntegrator.mjINT_RK4)
         gain = float(model.actuator_gainprm[0, 0])
         # rotor speed from actual thrust: w = sqrt(f / k_true)
         self._inv_k = 1.0 / self.vehicle.thrust_factor
@@ -413,9 +419,28 @@ class Plant:
         self.gyro_torque = (tx, ty, 0.0)
 
     def step(self) -> None:
-        """Advances the physics by one timestep and refreshes the sensors (see module docstring)."""
+        """Advances the physics by one timestep and refreshes the sensors (see module docstring).
+
+        Under RK4 this is ``mj_step`` + ``mj_forward`` without recomputing what is already
+        known: ``mj_step`` starts with a full ``mj_forward``, but the position and velocity
+        stages of the current state were computed by the ``mj_forward`` that ended the previous
+        step (or :meth:`reset`), and only the controls and applied forces changed since, which
+        enter at the acceleration stage. So ``mj_forwardSkip(mjSTAGE_VEL, skipsensor=1)``, then
+        ``mj_step``'s own divergence checks (``mj_checkPos/Vel/Acc``: a NaN, inf or |x| > 1e10
+        in qpos, qvel or qacc warns and resets to ``qpos0``, exactly as in ``mj_step``), then
+        ``mj_RungeKutta``: the same arithmetic, bit for bit (checked on whole episodes), ~25 %
+        cheaper. After a divergence the reset state is not refreshed before integrating (the
+        run stops there anyway). Other integrators use ``mj_step``.
+        """
         m, d = self.model, self.data
-        mujoco.mj_step(m, d)
+        if self._rk4:
+            mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 1)
+            mujoco.mj_checkPos(m, d)
+            mujoco.mj_checkVel(m, d)
+            mujoco.mj_checkAcc(m, d)
+            mujoco.mj_RungeKutta(m, d, 4)
+        else:
+            mujoco.mj_step(m, d)
         mujoco.mj_forward(m, d)
 
     def floor_contact(self) -> bool:
