@@ -739,6 +739,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.jobs < 1:
             raise ConfigError("--jobs", f"expected a positive integer, got {args.jobs}")
+        from quadmj.preflight import check_output_dir
+        from quadmj.sweep import plan
+
+        plan(as_sweep(args.scenarios, columns, args.quick), invalid="refuse")  # bad input first
+        check_output_dir(args.out)  # a bad --out is found before the matrix runs, not after
         cells = run_matrix(
             args.scenarios,
             columns,

@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from quadmj import __version__
+from quadmj import __version__, _cli
 from quadmj.errors import ConfigError
 
 JOURNAL_FORMAT = 1
@@ -330,6 +330,13 @@ def _scenario_paths(raw: Any, base: Path) -> tuple[Path, ...]:
             raise ConfigError(f"scenarios[{i}]", f"expected a path, got {item!r}")
         p = Path(item).expanduser()
         p = (p if p.is_absolute() else base / p).resolve()
+        if not p.exists() and Path(item).name == item:  # a bare name: a bundled scenario?
+            from quadmj.resources import bundled_scenarios
+
+            bundled = bundled_scenarios()
+            stem = Path(item).stem if Path(item).suffix in (".yaml", ".yml") else item
+            if stem in bundled:
+                p = Path(bundled[stem])
         if p.is_dir():
             files = sorted(f for f in p.iterdir() if f.suffix in (".yaml", ".yml"))
             if not files:
@@ -660,10 +667,22 @@ def execute(task: Task) -> dict[str, Any]:
 
     t0 = time.perf_counter()
     rec: dict[str, Any] = {"key": task.key, "status": "refused", "passed": False}
+    rpath: Path | None = None
+    tmp: Path | None = None
     try:
         scenario = load_scenario_dict(task.doc, task.source, Path(task.base_dir), task.overrides)
-        result = run(scenario, progress=False, models=_MODELS)
+        if task.record != "none":
+            assert task.record_dir is not None
+            rdir = Path(task.record_dir)
+            rdir.mkdir(parents=True, exist_ok=True)
+            rpath = rdir / f"{scenario.name}-{task.key[:16]}.rrd"
+            tmp = rdir / f".{rpath.name}.{os.getpid()}.tmp"
+        result = run(
+            scenario, progress=False, models=_MODELS, keep_episode=task.series, recording=tmp
+        )
     except Exception as exc:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
         if not isinstance(exc, ConfigError | InitialStateError | ModelError):
             # a bug (e.g. an exception in a controller): a result of status "error", retried
             # on resume; the sweep exits 3
@@ -702,15 +721,12 @@ def execute(task: Task) -> dict[str, Any]:
         startup_s=result.startup_s,
         recording=None,
     )
-    if task.record == "all" or (task.record == "failures" and not result.passed):
-        from quadmj.recording import write_recording
-
-        assert task.record_dir is not None
-        rdir = Path(task.record_dir)
-        rdir.mkdir(parents=True, exist_ok=True)
-        rpath = rdir / f"{scenario.name}-{task.key[:16]}.rrd"
-        write_recording(rpath, result.episode, result.model)
-        rec["recording"] = str(rpath)
+    if tmp is not None and rpath is not None:
+        if task.record == "all" or not result.passed:
+            os.replace(tmp, rpath)
+            rec["recording"] = str(rpath)
+        else:
+            tmp.unlink(missing_ok=True)
     if task.series:
         from quadmj.bench import _series
 
@@ -774,6 +790,29 @@ def _ray_executor(address: str | None) -> Callable[..., None]:
 # ----------------------------------------------------------------------------------------------
 
 
+_RECORD_FIELDS: Mapping[str, tuple[type, ...]] = {
+    "key": (str,),
+    "status": (str,),
+    "passed": (bool,),
+    "termination": (str, type(None)),
+    "message": (str,),
+    "metrics": (dict,),
+    "violations": (list,),
+    "wall_s": (int, float),
+    "startup_s": (int, float, type(None)),
+}
+
+
+def _valid_record(rec: Any) -> bool:
+    """A journal record has every field a row needs, of the right type (else it is re-run)."""
+    return isinstance(rec, dict) and all(
+        isinstance(rec.get(k, _MISSING), types) for k, types in _RECORD_FIELDS.items()
+    )
+
+
+_MISSING = object()
+
+
 class Journal:
     """``DIR/journal.jsonl``: one line ``{"key": ..., "record": {...}}`` per finished run.
 
@@ -797,7 +836,7 @@ class Journal:
                 try:
                     item = json.loads(line)
                     key, rec = item["key"], item["record"]
-                    if not isinstance(key, str) or not isinstance(rec, dict):
+                    if not isinstance(key, str) or not _valid_record(rec):
                         raise ValueError
                 except (ValueError, KeyError, TypeError):
                     dirty = True
@@ -1480,9 +1519,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="validate the sweep and print how many runs it has, run nothing",
     )
     p.add_argument("--version", action="version", version=f"quadmj {__version__}")
+    _cli.add_debug_flag(p)
     return p
 
 
+@_cli.command("quadmj.sweep")
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     raw = list(sys.argv[1:] if argv is None else argv)
@@ -1496,6 +1537,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.jobs < 1:
             raise ConfigError("--jobs", f"expected a positive integer, got {args.jobs}")
         sweep = load_sweep(args.file)
+        if not args.dry_run:
+            from quadmj.preflight import check_output_dir
+
+            check_output_dir(args.out)
         if args.dry_run:
             runs = plan(sweep)
             print(
@@ -1551,7 +1596,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-class _Terminated(Exception):
+class _Terminated(BaseException):  # not an Exception: a run's `except Exception` must not eat it
     """SIGTERM arrived: unwind (the pool is terminated, the journal closed), then exit 143."""
 
 

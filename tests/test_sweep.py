@@ -340,7 +340,9 @@ def _lines(path: Path) -> int:
     return path.read_text().count("\n") if path.exists() else 0
 
 
-@pytest.mark.parametrize(("sig", "jobs"), [(signal.SIGKILL, "1"), (signal.SIGTERM, "2")])
+@pytest.mark.parametrize(
+    ("sig", "jobs"), [(signal.SIGKILL, "1"), (signal.SIGTERM, "1"), (signal.SIGTERM, "2")]
+)
 def test_a_killed_sweep_resumes_to_the_table_of_an_uninterrupted_one(tmp_path, sig, jobs):
     import pyarrow.parquet as pq
 
@@ -358,11 +360,15 @@ def test_a_killed_sweep_resumes_to_the_table_of_an_uninterrupted_one(tmp_path, s
     assert 3 <= done < 12, "the sweep finished before it could be killed: make it longer"
     if sig == signal.SIGTERM:
         assert proc.returncode == 143 and b"rerun the same command to resume" in err
-    with open(journal, "a") as fh:  # a write cut short by the kill
-        fh.write('{"key": "abc", "rec')
+    lines = journal.read_text().splitlines(keepends=True)
+    first = json.loads(lines[0])
+    lines[0] = json.dumps({"key": first["key"], "record": {"status": "pass"}}) + "\n"
+    # a record without its fields (hand-edited, another version): dropped and run again;
+    # and a write cut short by the kill
+    journal.write_text("".join(lines) + '{"key": "abc", "rec')
     assert sw.main([str(path), "--out", str(out), "--jobs", "1", "--no-progress"]) == 0
     summary = json.loads((out / "summary.json").read_text())["meta"]
-    assert summary["resumed"] == done and summary["executed"] == 12 - done
+    assert summary["resumed"] == done - 1 and summary["executed"] == 12 - done + 1
     assert _lines(journal) == 12
     ref = tmp_path / "reference"
     assert sw.main([str(path), "--out", str(ref), "--jobs", "1", "--no-progress"]) == 0
@@ -385,6 +391,20 @@ def test_record_failures_writes_recordings_of_the_failed_runs_only(tmp_path):
     rrd = Path(rows[1]["recording"])
     assert rrd.parent == out / "runs" and rrd.stat().st_size > 0
     assert sorted(p.name for p in (out / "runs").iterdir()) == [rrd.name]
+
+
+def test_a_bad_out_is_one_line_before_any_run(tmp_path, capsys):
+    path = _sweep(tmp_path, TINY.format(s=SCENARIOS / "noise_mocap.yaml"))
+    afile = _write(tmp_path / "afile", "")
+    assert sw.main([str(path), "--out", str(afile), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--out" in err and "not a directory" in err
+
+
+def test_a_bundled_scenario_can_be_named(tmp_path):
+    path = _sweep(tmp_path, "scenarios: [wind_1n]\nset: [duration=0.1]\n")
+    runs = sw.plan(sw.load_sweep(path))
+    assert [r.scenario.name for r in runs] == ["wind_1n"]
 
 
 def test_cli_version_help_and_dry_run(tmp_path, capsys):
