@@ -68,7 +68,10 @@ CHROMIUM_FLAGS = [
     "--ignore-gpu-blocklist",
 ]
 # The README's pictures: the paper scenario and the roll recovery, default view and two tabs each.
-DEFAULT_SHOTS = {"hover_yaw": ["attitude", "rotors"], "roll_0p2": ["attitude", "rotors"]}
+DEFAULT_SHOTS = {
+    "hover_yaw": ["filter", "attitude", "rotors"],
+    "roll_0p2": ["attitude", "limits"],
+}
 
 # The viewer tries to reach the internet (fonts, version check): on an offline machine those
 # requests fail with these console errors. They say nothing about the recording.

@@ -306,7 +306,7 @@ def build_blueprint(
             )
         )
     limits_rows += pair(
-        "Barrier margin 1 - |e|/kb (1 = centre, 0 = on the barrier)",
+        "Barrier margin 1 - |e|/kb (0 = barrier)",
         have("controller/barrier_margin"),
         start,
     )
