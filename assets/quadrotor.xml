@@ -100,11 +100,12 @@
   </actuator>
 
   <sensor>
-    <!-- no velocity sensor exists in this model, on purpose -->
+    <!-- exactly the sensors a controller may read (CONTROL_SPEC 3): no velocity and no attitude
+         sensor, on purpose; the attitude is estimated on board (quadmj.estimation), and the
+         ground truth for the recording comes from the state (qpos/qvel) -->
     <framepos name="position" objtype="site" objname="imu"/>
     <accelerometer name="accelerometer" site="imu"/>
     <gyro name="gyro" site="imu"/>
-    <framequat name="attitude" objtype="site" objname="imu"/>
   </sensor>
 
   <keyframe>

@@ -9,8 +9,9 @@ warm-up), on the scenario given (default ``scenarios/hover_yaw.yaml``, RK4 at 1 
   b. the plant step as quadmj does it (``Plant.set_controls`` + ``Plant.step``);
   c. the sensor layer alone (``SensorLayer.measure``): ideal sensors, the scenario's own, and
      four noisy sensors with bias, sample rate and latency;
-  d. the scenario's controller alone (``update`` on the measurements and references of a recorded
-     closed-loop run, per tick and per physics step);
+  d. the scenario's controller alone (``step``, i.e. onboard estimator + ``update``, on the
+     measurements and references of a recorded closed-loop run, per tick and per physics step),
+     and the onboard estimator's ``update`` alone, per tick;
   e. the reference ``Trajectory.sample`` and the scenario's ``Disturbances.sample``;
   f. recording: ``write_recording`` of the episode (total / N); the in-loop row buffering (one
      row of the step's floats packed into the preallocated buffer, as the run loop does it); the
@@ -178,9 +179,8 @@ NOISY = SensorsConfig(
     position=SensorConfig(noise_std=1e-4, bias_walk_std=1e-5, rate=200.0, latency=0.005),
     accelerometer=SensorConfig(noise_std=0.02, bias_initial_std=0.05, bias_walk_std=1e-3),
     gyro=SensorConfig(noise_std=1e-3, bias_initial_std=1e-3, bias_walk_std=1e-4, latency=0.002),
-    attitude=SensorConfig(noise_std=1e-3, rate=500.0, latency=0.002),
 )
-"""Every sensor noisy with a bias walk; position and attitude with a sample rate; three delayed."""
+"""Every sensor noisy with a bias walk; position with a sample rate; two delayed."""
 
 
 def sensors(sc, n: int, repeats: int) -> dict[str, dict[str, Any]]:
@@ -222,27 +222,27 @@ def controller(sc, episode, repeats: int) -> dict[str, Any]:
             "measurement/position",
             "measurement/specific_force",
             "measurement/angular_rate",
-            "measurement/quaternion",
         )
     ]
     dt = sc.timestep
     meas = [
-        Measurement(j * dt, tuple(p), tuple(a), tuple(g), tuple(q))
-        for j, p, a, g, q in zip(rows, *cols, strict=True)
+        Measurement(j * dt, tuple(p), tuple(a), tuple(g))
+        for j, p, a, g in zip(rows, *cols, strict=True)
     ]
     traj = build_trajectory(dict(sc.reference), sc.reference_origin)
     refs = [traj.sample(j * dt) for j in rows]
     holder: dict[str, Any] = {}
 
     def fresh() -> None:
-        ctrl = build(sc).controller
-        ctrl.reset(meas[0], refs[0])
+        setup = build(sc)
+        ctrl = setup.controller
+        ctrl.start(meas[0], refs[0], setup.initial_quaternion)
         holder["c"] = ctrl
 
     def body() -> int:
-        update = holder["c"].update
+        step = holder["c"].step
         for m, r in zip(meas, refs, strict=True):
-            update(m, r)
+            step(m, r)
         return len(meas)
 
     per_tick = time_per_step(body, repeats, setup=fresh)
@@ -251,6 +251,22 @@ def controller(sc, episode, repeats: int) -> dict[str, Any]:
     per_step["repeats_us"] = [round(v / sub, 4) for v in per_tick["repeats_us"]]
     per_step["per_tick_us"] = per_tick["us_per_step"]
     per_step["ticks"] = len(meas)
+
+    # (d2) the onboard estimator alone (its share of the controller tick above)
+    def fresh_estimator() -> None:
+        setup = build(sc)
+        est = setup.controller.estimator
+        est.reset(meas[0], setup.initial_quaternion)
+        holder["e"] = est
+
+    def body_estimator() -> int:
+        update = holder["e"].update
+        for m in meas:
+            update(m)
+        return len(meas)
+
+    est_tick = time_per_step(body_estimator, repeats, setup=fresh_estimator)
+    per_step["estimator_per_tick_us"] = est_tick["us_per_step"]
     return per_step
 
 
@@ -315,14 +331,16 @@ def row_buffering(sc, n: int, repeats: int) -> dict[str, Any]:
     d = plant.data
     ref = traj.sample(0.0)
     meas = sens.measure(0, 0.0, d.sensordata)
-    ctrl.reset(meas, ref)
-    cmd = ctrl.update(meas, ref)
+    ctrl.start(meas, ref, setup.initial_quaternion)
+    cmd = ctrl.step(meas, ref)
     sig = ctrl.signals()
+    est = ctrl.estimator
+    gyro_truth = sens.gyro_bias_getter()
     plant.set_controls(cmd)
     qa, va = plant.qpos_adr, plant.dof_adr
     pos, vel = d.qpos[qa : qa + 7].tolist(), d.qvel[va : va + 6].tolist()
     force = torque = (0.0, 0.0, 0.0)
-    width = 13 + 10 + 13 + 4 + 4 + 6 + 3 + len(sig)
+    width = 13 + 10 + 9 + 10 + 3 + 4 + 4 + 6 + 3 + len(sig)
     rows = np.empty((n, width))
     pack_row = struct.Struct(f"{width}d").pack_into
     row_bytes = 8 * width
@@ -341,7 +359,10 @@ def row_buffering(sc, n: int, repeats: int) -> dict[str, Any]:
                 *meas.position,
                 *meas.specific_force,
                 *meas.angular_rate,
-                *meas.quaternion,
+                *est.quaternion,
+                *est.bias,
+                *est.innovation,
+                *gyro_truth(),
                 *cmd,
                 *plant.forces,
                 *force,
@@ -616,6 +637,9 @@ def report(res: dict[str, Any]) -> str:
         lines.append(f"{label:<42} {p['us_per_step']:9.2f} {p['ratio_to_bare']:8.2f} {rtf_s:>9}")
     d = res["parts"]["d_controller"]
     lines.append(f"{'    controller per tick':<42} {d['per_tick_us']:9.2f}")
+    lines.append(
+        f"{'    of which onboard estimator per tick':<42} {d['estimator_per_tick_us']:9.2f}"
+    )
     for key, label in (
         ("bare_mj_step_euler", "bare mj_step, Euler"),
         ("bare_mj_forward", "bare mj_forward"),

@@ -52,6 +52,11 @@ COLUMNS: dict[str, Column] = {
         ("controller.name=hierarchical_blf", "controller.gains={}", "controller.oracle=[]"),
         "hierarchical_blf, printed gains (gains reset to the defaults)",
     ),
+    "paper_attitude_oracle": Column(
+        ("controller.name=hierarchical_blf", "controller.gains={}", "controller.oracle=[attitude]"),
+        "ablation: hierarchical_blf, printed gains, on the TRUE attitude and the raw gyro (oracle"
+        " channel 'attitude', the paper's assumption) instead of the onboard estimate",
+    ),
     "paper_bounded": Column(
         (
             "controller.name=hierarchical_blf",
@@ -77,15 +82,23 @@ COLUMNS: dict[str, Column] = {
         ("controller.name=lee_estimated", "controller.gains={}", "controller.oracle=[]"),
         "Lee et al. SE(3) geometric control, velocity from finite differences",
     ),
+    "lee_ins": Column(
+        ("controller.name=lee_ins", "controller.gains={}", "controller.oracle=[]"),
+        "Lee et al. SE(3) geometric control, velocity from the onboard estimator (estimated, no"
+        " oracle)",
+    ),
     "scenario": Column((), "the scenario's own controller and gains, as written"),
 }
 """The columns of the matrix, in order: name -> overrides and description. A new column (e.g. an
 ablation) is one entry here. ``paper``: the seed paper's controller with its printed gains
-(resets gains a scenario tuned); ``paper_bounded``: the same with the bounded-level x/y form
+(resets gains a scenario tuned), on the onboard attitude estimate like every column;
+``paper_attitude_oracle``: the same on the true attitude (the estimator ablation);
+``paper_bounded``: the same with the bounded-level x/y form
 (CONTROL_SPEC 4.5); ``lee_oracle``: geometric SE(3) control with the true velocity (oracle);
 ``lee_oracle_stiff``: the oracle with gains as stiff as the paper's position loop;
-``lee_estimated``: the same law with a finite-difference velocity estimate; ``scenario``: as
-written. The matrix is a sweep over this controller axis (a ``cases`` axis, quadmj.sweep)."""
+``lee_estimated``: the same law with a finite-difference velocity estimate; ``lee_ins``: with
+the onboard estimator's velocity; ``scenario``: as written. The matrix is a sweep over this
+controller axis (a ``cases`` axis, quadmj.sweep)."""
 
 CONTROLLERS: dict[str, tuple[str, ...]] = {k: c.overrides for k, c in COLUMNS.items()}
 """Column name -> ``--set`` overrides (a view of :data:`COLUMNS`)."""

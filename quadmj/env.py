@@ -14,7 +14,8 @@ Interface:
   physics steps). Out-of-range commands are clamped by MuJoCo, as in the CLI run.
 * **observation**: exactly the fields of :class:`quadmj.types.Measurement`, as the sensor layer
   produced them: ``t`` (shape ``()``), ``position`` (3), ``specific_force`` (3),
-  ``angular_rate`` (3), ``quaternion`` (4, w x y z). There is no velocity. With
+  ``angular_rate`` (3). There is no velocity and no attitude (a policy estimates it, as the
+  controllers do with quadmj.estimation). With
   ``reference_observation=True`` the desired flat output at the same instant is added under
   ``reference_position``, ``reference_velocity``, ``reference_acceleration``, ``reference_jerk``
   (3 each), ``reference_yaw``, ``reference_yaw_rate`` (shape ``()``): the reference is a command,
@@ -118,7 +119,6 @@ YAW_WEIGHT = 0.1
 """Weight of the squared yaw error in the reward [m^2/rad^2]."""
 
 _SIZES = {"t": (), "position": (3,), "specific_force": (3,), "angular_rate": (3,)}
-_SIZES["quaternion"] = (4,)
 _REF_SCALARS = ("yaw", "yaw_rate")
 
 FLAT_KEY: str = control.FLAT_OBSERVATION_KEY
@@ -436,10 +436,12 @@ def controller_policy(
     The controller is built as :func:`quadmj.simulate.build` builds it (registry class, validated
     gains, told the nominal or the actual vehicle per ``plant.controller_model``, ticking at
     ``control_period``); a fresh instance is made at every ``FIRST`` time step and reset from the
-    first measurement, as the CLI run does. It reads only the observation's measurement fields
-    and ``env.task.reference()``. A controller with the ``velocity`` oracle channel (the
-    ``lee_oracle`` baseline) additionally reads the true velocity from ``env.physics``: that policy
-    uses privileged information, just as its CLI runs are marked ``uses_velocity``.
+    first measurement, as the CLI run does (its onboard estimator aligned once with the true
+    initial attitude). It reads only the observation's measurement fields and
+    ``env.task.reference()``. With oracle channels enabled by the scenario (``velocity`` for the
+    ``lee_oracle`` baseline, ``attitude`` for an ablation) it additionally reads the true velocity
+    and attitude from ``env.physics``: that policy uses privileged information, just as its CLI
+    runs list ``oracle_channels``.
 
     Args:
       env: an environment from :func:`make_env`.
@@ -454,10 +456,15 @@ def controller_policy(
     cls = registry.get(sc.controller.name)
     gains = cls.validate_gains(dict(sc.controller.gains))
     told = task.plant.vehicle if sc.plant.controller_model == "actual" else task.setup.nominal
-    oracle_on = "velocity" in cls.oracle_channels
+    oracle_on = bool(sc.controller.oracle) or bool(cls.oracle_channels)
     plant = task.plant
-    va = plant.dof_adr
+    va, qa = plant.dof_adr, plant.qpos_adr
     state: dict[str, Any] = {"ctrl": None}
+
+    def truth() -> Oracle:
+        d = plant.data
+        q = d.qpos[qa + 3 : qa + 7].tolist()
+        return Oracle(tuple(d.qvel[va : va + 3].tolist()), (q[0], q[1], q[2], q[3]))
 
     def policy(timestep) -> np.ndarray:
         obs = timestep.observation
@@ -470,14 +477,18 @@ def controller_policy(
             meas = task.measurement
         ref = task.reference()
         ctrl = state["ctrl"]
+        oracle = truth() if oracle_on else None
         if timestep.first() or ctrl is None:
-            ctrl = state["ctrl"] = cls(told, gains, sc.control_period)
-            if oracle_on:
-                ctrl.observe_oracle(Oracle(tuple(plant.data.qvel[va : va + 3].tolist())))
-            ctrl.reset(meas, ref)
-        if oracle_on:
-            ctrl.observe_oracle(Oracle(tuple(plant.data.qvel[va : va + 3].tolist())))
-        return np.asarray(ctrl.update(meas, ref), dtype=np.float64)
+            ctrl = state["ctrl"] = cls(
+                told,
+                gains,
+                sc.control_period,
+                estimator=sc.estimator,
+                oracle=sc.controller.oracle,
+            )
+            # the true initial attitude once, as the estimator's alignment (as the CLI run)
+            ctrl.start(meas, ref, task.setup.initial_quaternion, oracle)
+        return np.asarray(ctrl.step(meas, ref, oracle), dtype=np.float64)
 
     policy.controller = lambda: state["ctrl"]  # type: ignore[attr-defined]
     return policy

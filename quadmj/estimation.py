@@ -24,8 +24,9 @@ no heading reference:
 The accelerometer is never taken for a gravity sensor: on a circle it reads (0, 0, T/m) whatever
 the tilt, and the tilt comes from the position through ``xi``. Discretisation (tick period h): the
 attitude is propagated over [t_{k-1}, t_k] by the exact quaternion exponential of the trapezoidal
-gyro rate (minus the bias, plus the previous tick's correction); the TMO by the trapezoid of the
-specific-force estimates of both ends, with its innovation terms by forward Euler. See
+gyro rate (minus the bias, plus the previous tick's correction); the TMO with the accelerometer
+sample of t_k (it reads the thrust held over the interval) rotated by the interval's mean attitude,
+its innovation terms by forward Euler. See
 docs/estimation.md for the derivation, the gains, the alignment options and the measured costs.
 """
 
@@ -34,7 +35,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from quadmj.rotations import quat_from_euler
+from quadmj.rotations import euler_from_quat, quat_from_euler
 from quadmj.types import Measurement, Quat, Vec3
 
 ALIGNMENTS: tuple[str, ...] = ("aligned", "level")
@@ -94,7 +95,7 @@ class AttitudeEstimator:
     __slots__ = (
         "_b",
         "_bmax2",
-        "_fw",
+        "_f",
         "_g",
         "_h",
         "_k1",
@@ -104,6 +105,7 @@ class AttitudeEstimator:
         "_kx",
         "_p",
         "_sig",
+        "_t",
         "_v",
         "_w",
         "_xi",
@@ -139,14 +141,16 @@ class AttitudeEstimator:
         self._p = zero
         self._v = zero
         self._xi = zero
-        self._fw = zero
+        self._f = (0.0, 0.0, gravity)
+        self._t = -math.inf
 
     def reset(self, meas: Measurement, quaternion: Quat | None = None) -> None:
         """Initialises the estimate at the first tick (alignment).
 
         Args:
-          meas: the first measurement. The vehicle is assumed at rest (alignment is done on the
-            ground or in a steady hover): velocity 0, world specific force ``g e3``.
+          meas: the first measurement. The velocity estimate starts at 0 (alignment at rest) and
+            the world specific-force estimate at the accelerometer rotated by the initial
+            attitude estimate (``xi = 0``): right for any acceleration when the alignment is.
           quaternion: the true initial attitude, required for ``alignment: aligned`` and ignored
             for ``level``. This is the one place truth enters: an alignment, never an oracle.
 
@@ -154,16 +158,20 @@ class AttitudeEstimator:
           ValueError: ``aligned`` without a quaternion.
         """
         s = self.settings
+        dr, dp, dy = s.misalignment
         if s.alignment == "aligned":
             if quaternion is None:
                 raise ValueError("alignment 'aligned' needs the initial attitude")
-            from quadmj.rotations import euler_from_quat
-
-            roll, pitch, yaw = euler_from_quat(quaternion)
+            if dr == dp == dy == 0.0:  # exactly the aligned attitude (no Euler round trip, which
+                w, x, y, z = quaternion  # is lossy at gimbal lock)
+                n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+                q: Quat = (w * n, x * n, y * n, z * n)
+            else:
+                roll, pitch, yaw = euler_from_quat(quaternion)
+                q = quat_from_euler(roll + dr, pitch + dp, yaw + dy)
         else:
             roll, pitch, yaw = level_attitude(meas.specific_force)
-        dr, dp, dy = s.misalignment
-        q = quat_from_euler(roll + dr, pitch + dp, yaw + dy)
+            q = quat_from_euler(roll + dr, pitch + dp, yaw + dy)
         self.quaternion = q
         zero = (0.0, 0.0, 0.0)
         self._b = self.bias = zero
@@ -173,16 +181,36 @@ class AttitudeEstimator:
         self._p = meas.position
         self._v = self.velocity = zero
         self.innovation = zero
-        # At rest the world specific force is g e3: xi = g e3 - R_hat f_B, so fW_hat = g e3.
-        r = _rotate(q, meas.specific_force)
-        self._xi = (-r[0], -r[1], self._g - r[2])
-        self._fw = (0.0, 0.0, self._g)
+        # fW_hat = R_hat f_B: the TMO trusts the aligned attitude; a misalignment shows up in the
+        # position within ~1/w and is then corrected (an at-rest prior fW = g e3 instead would
+        # pull the tilt toward level whenever the start is not an equilibrium, e.g. a rolled start).
+        self._xi = zero
+        self._f = meas.specific_force
+        self._t = meas.t
 
     def update(self, meas: Measurement) -> None:
-        """Advances the estimate from the previous tick to ``meas`` (one tick period later)."""
+        """Advances the estimate from the previous tick to ``meas`` (one tick period later).
+
+        A measurement no later than the last one (the first tick right after :meth:`reset`) is
+        the same instant: nothing to propagate, the estimate stays. A non-finite position or
+        accelerometer sample is dropped (a sensor fault must not poison the TMO for good): the
+        tick runs on the last good specific force with no position innovation. A non-finite
+        gyro sample is not caught: it makes the attitude non-finite, loudly.
+        """
+        t = meas.t
+        if t <= self._t:
+            return
+        self._t = t
         sqrt = math.sqrt
         h = self._h
         fx, fy, fz = meas.specific_force
+        pm = meas.position
+        chk = fx + fy + fz + pm[0] + pm[1] + pm[2]
+        good = chk - chk == 0.0  # False for a NaN or infinite sample
+        if good:
+            self._f = (fx, fy, fz)
+        else:  # drop the sample: hold the last good specific force, no position innovation
+            fx, fy, fz = self._f
         wx, wy, wz = meas.angular_rate
         ox, oy, oz = self._w
         bx, by, bz = self._b
@@ -231,21 +259,28 @@ class AttitudeEstimator:
         a0 = r11 * fx + r12 * fy + r13 * fz + xi0  # fW_hat at t_k
         a1 = r21 * fx + r22 * fy + r23 * fz + xi1
         a2 = r31 * fx + r32 * fy + r33 * fz + xi2
-        f0, f1, f2 = self._fw
-        self._fw = (a0, a1, a2)
+        # The specific force over the interval: f_k (the accelerometer reads the thrust held
+        # since t_{k-1}) rotated by the mean attitude, R_hat_k (f - (g x f)/2) with g the gyro
+        # part of this step's rotation (the correction part is cancelled in xi above).
+        gx, gy, gz = ux - h * sx, uy - h * sy, uz - h * sz
+        dx = 0.5 * (gy * fz - gz * fy)
+        dy = 0.5 * (gz * fx - gx * fz)
+        dz = 0.5 * (gx * fy - gy * fx)
+        m0 = a0 - (r11 * dx + r12 * dy + r13 * dz)
+        m1 = a1 - (r21 * dx + r22 * dy + r23 * dz)
+        m2 = a2 - (r31 * dx + r32 * dy + r33 * dz) - self._g
         v0, v1, v2 = self._v
+        n0 = v0 + h * (m0 + kv * ex)
+        n1 = v1 + h * (m1 + kv * ey)
+        n2v = v2 + h * (m2 + kv * ez)
         hh = 0.5 * h
-        n0 = v0 + h * (0.5 * (f0 + a0) + kv * ex)
-        n1 = v1 + h * (0.5 * (f1 + a1) + kv * ey)
-        n2v = v2 + h * (0.5 * (f2 + a2) - self._g + kv * ez)
         p0, p1, p2 = self._p
         p0 += hh * (v0 + n0) + h * kp * ex
         p1 += hh * (v1 + n1) + h * kp * ey
         p2 += hh * (v2 + n2v) + h * kp * ez
         self._p = (p0, p1, p2)
         self._v = self.velocity = (n0, n1, n2v)
-        pm = meas.position
-        self.innovation = (pm[0] - p0, pm[1] - p1, pm[2] - p2)
+        self.innovation = (pm[0] - p0, pm[1] - p1, pm[2] - p2) if good else (0.0, 0.0, 0.0)
         # 3. correction: sigma = k1 f x (R_hat^T fW_hat) / (|f| |fW_hat|)
         d = (fx * fx + fy * fy + fz * fz) * (a0 * a0 + a1 * a1 + a2 * a2)
         if d > 1e-12:
@@ -273,15 +308,56 @@ class AttitudeEstimator:
         self.rate = (wx - bx, wy - by, wz - bz)
 
 
-def _rotate(q: Quat, v: Vec3) -> Vec3:
-    """R(q) v for a unit quaternion (w, x, y, z)."""
-    w, x, y, z = q
-    vx, vy, vz = v
-    tx = 2.0 * (y * vz - z * vy)
-    ty = 2.0 * (z * vx - x * vz)
-    tz = 2.0 * (x * vy - y * vx)
-    return (
-        vx + w * tx + (y * tz - z * ty),
-        vy + w * ty + (z * tx - x * tz),
-        vz + w * tz + (x * ty - y * tx),
-    )
+# ---------------------------------------------------------------------------------------------
+# Array helpers for the recording and the metrics (numpy; never in the per-tick path)
+
+
+def euler_array(q):
+    """Z-Y-X Euler angles (N, 3) of unit quaternions (N, 4) w x y z (as euler_from_quat)."""
+    import numpy as np
+
+    q = np.asarray(q, dtype=float).reshape(-1, 4)
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    r31 = np.clip(2.0 * (x * z - w * y), -1.0, 1.0)
+    r32 = 2.0 * (y * z + w * x)
+    r33 = 1.0 - 2.0 * (x * x + y * y)
+    r21 = 2.0 * (x * y + w * z)
+    r11 = 1.0 - 2.0 * (y * y + z * z)
+    return np.column_stack([np.arctan2(r32, r33), -np.arcsin(r31), np.arctan2(r21, r11)])
+
+
+def estimate_errors(true_quat, est_quat, true_bias, est_bias):
+    """The estimator's error series from truth (recording names of COORD.md).
+
+    Returns a dict of
+      ``estimator/euler`` (N, 3): roll, pitch, yaw of the estimate [rad];
+      ``error/attitude_estimate`` (N, 3): wrapped estimate - truth, roll pitch yaw [rad];
+      ``error/tilt_estimate`` (N,): angle between the estimated and the true vertical seen from
+        the body, i.e. between the third rows of R_hat and R [rad] (heading-free);
+      ``error/gyro_bias_estimate`` (N, 3): b_hat - b [rad/s].
+    """
+    import numpy as np
+
+    from quadmj.rotations import wrap_angle
+
+    tq = np.asarray(true_quat, dtype=float).reshape(-1, 4)
+    eq = np.asarray(est_quat, dtype=float).reshape(-1, 4)
+    e_est = euler_array(eq)
+    e_true = euler_array(tq)
+
+    def third_row(q):
+        w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+        return np.column_stack(
+            [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)]
+        )
+
+    a, b = third_row(eq), third_row(tq)
+    # angle between unit vectors, accurate for small angles: atan2(|a x b|, a . b)
+    tilt = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.sum(a * b, axis=1))
+    return {
+        "estimator/euler": e_est,
+        "error/attitude_estimate": wrap_angle(e_est - e_true),
+        "error/tilt_estimate": tilt,
+        "error/gyro_bias_estimate": np.asarray(est_bias, dtype=float).reshape(-1, 3)
+        - np.asarray(true_bias, dtype=float).reshape(-1, 3),
+    }

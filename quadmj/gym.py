@@ -26,13 +26,13 @@ Interface:
   (by MuJoCo in newtons; to [-1, 1] when normalised).
 * **observation**: one float64 vector, the dm_env observation flattened in the order of
   :func:`quadmj.env.observation_layout`: ``t``, ``position`` (3), ``specific_force`` (3),
-  ``angular_rate`` (3), ``quaternion`` (4, w x y z) and, with ``reference_observation=True`` (the
-  default here: a policy needs its target), the reference at the same instant (position,
-  velocity, acceleration, jerk, yaw, yaw rate). No velocity. Bounds: ``t`` in [0, duration],
-  quaternion components in [-1, 1]; the other entries are noisy measurements or commanded
-  references without a hard limit, so their bounds are infinite (Gymnasium warns about that; a
-  made-up finite box would be violated by Gaussian noise). :attr:`QuadmjEnv.observation_names`
-  names every entry.
+  ``angular_rate`` (3) and, with ``reference_observation=True`` (the default here: a policy
+  needs its target), the reference at the same instant (position, velocity, acceleration, jerk,
+  yaw, yaw rate). No velocity and no attitude (the sensors of a real vehicle; the controllers
+  estimate the attitude on board). Bounds: ``t`` in [0, duration]; the other entries are noisy
+  measurements or commanded references without a hard limit, so their bounds are infinite
+  (Gymnasium warns about that; a made-up finite box would be violated by Gaussian noise).
+  :attr:`QuadmjEnv.observation_names` names every entry.
 * **reward**: as :mod:`quadmj.env`: -( |p - p_d|^2 + 0.1 wrap(psi - psi_d)^2 ) from the true state.
 * **terminated**: the run stopped early (non-finite state, fly-away, ground contact), also on the
   final control step; ``info["termination"]`` says why. **truncated**: ``scenario.duration``
@@ -132,8 +132,6 @@ class QuadmjEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             names += [key] if shape == () else [f"{key}[{i}]" for i in range(n)]
             if key == "t":
                 lo, hi = 0.0, float(self.scenario.duration)
-            elif key == "quaternion":
-                lo, hi = -1.0, 1.0
             else:
                 lo, hi = -math.inf, math.inf
             low += [lo] * n

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from quadmj.episode import Episode
-from quadmj.rotations import wrap_angle
+from quadmj.rotations import TWO_PI, wrap_angle
 
 METRIC_DOCS: dict[str, str] = {
     "position_error_rms_m": "RMS over the run of |p - p_d| [m]",
@@ -58,6 +58,31 @@ METRIC_DOCS: dict[str, str] = {
     "realtime_factor": "simulated time / wall time of the run loop [-] (machine-dependent)",
     "simulated_time_s": "simulated time until the end or the early stop [s]",
     "uses_velocity": "true when the controller read the true velocity (oracle channel)",
+    "uses_attitude_oracle": (
+        "true when the controller flew on the true attitude (oracle channel 'attitude', an"
+        " ablation) instead of the onboard estimate"
+    ),
+    "uses_estimated_velocity": (
+        "true when the controller's velocity is an estimate (the onboard estimator's, or finite"
+        " differences of the position): no oracle, but not velocity-free either"
+    ),
+    "attitude_estimate_error_max_rad_rpy": (
+        "per-axis max |wrap(estimated - true Euler angle)| of the onboard estimate [rad]"
+    ),
+    "attitude_estimate_error_rms_rad_rpy": "per-axis RMS of the same error [rad]",
+    "tilt_estimate_error_max_rad": (
+        "max angle between the estimated and the true vertical seen from the body (heading-free"
+        " tilt error of the estimate) [rad]"
+    ),
+    "tilt_estimate_error_rms_rad": "RMS of the same angle [rad]",
+    "gyro_bias_estimate_error_rms_rad_s_xyz": (
+        "per-axis RMS of the gyro-bias estimate minus the true gyro bias, body axes [rad/s]"
+    ),
+    "gyro_bias_estimate_error_final_rad_s_xyz": "the same error at the last sample [rad/s]",
+    "yaw_drift_rate_rad_s": (
+        "|slope| of a least-squares line through the (unwrapped) yaw error of the estimate over"
+        " the run [rad/s]: the heading drift, e.g. from a z-gyro bias (yaw is not observable)"
+    ),
 }
 
 KNOWN_METRICS: frozenset[str] = frozenset(METRIC_DOCS)
@@ -230,6 +255,8 @@ def compute_metrics(
     wall_s: float | None = None,
     hover_force: float | None = None,
     uses_velocity: bool = False,
+    oracle_channels: Sequence[str] = (),
+    velocity_source: str = "none",
 ) -> dict[str, Any]:
     """All metrics of an episode (JSON-ready: floats, lists of floats, bools, None).
 
@@ -240,10 +267,12 @@ def compute_metrics(
       wall_s: wall time of the run loop [s].
       hover_force: m g / 4 of the plant [N] (for the control effort); default from ``ep.meta``.
       uses_velocity: whether the controller read the true velocity.
+      oracle_channels: the oracle channels the run enabled.
+      velocity_source: where the controller's velocity came from (controllers.base).
     """
     n = len(ep)
     out: dict[str, Any] = {name: None for name in METRIC_DOCS}
-    out["uses_velocity"] = bool(uses_velocity)
+    _flags(out, uses_velocity, oracle_channels, velocity_source)
     out["simulated_time_s"] = float(ep.meta.get("simulated_time_s", ep.t[-1] if n else 0.0))
     if tick_ns is not None and len(tick_ns):
         values, counts = np.unique(np.asarray(tick_ns, dtype=np.int64), return_counts=True)
@@ -290,7 +319,88 @@ def compute_metrics(
     if hf is not None:
         dev = ep["rotor/force"] - hf
         out["control_effort_rms_n"] = _f(math.sqrt(_mean(np.sum(dev**2, axis=1))))
+    if "error/attitude_estimate" in ep:
+        stats = _EstimateStats()
+        stats.add(ep.t, ep.series)
+        out.update(stats.result())
     return out
+
+
+def _flags(
+    out: dict[str, Any], uses_velocity: bool, oracle_channels: Sequence[str], velocity_source: str
+) -> None:
+    out["uses_velocity"] = bool(uses_velocity)
+    out["uses_attitude_oracle"] = "attitude" in oracle_channels
+    out["uses_estimated_velocity"] = velocity_source in ("estimator", "finite_difference")
+
+
+class _EstimateStats:
+    """The onboard estimator's metrics, fed the whole run or chunk by chunk with identical
+    results (maxima are exact, sums use :class:`ExactSum`, the yaw error is unwrapped with
+    integer wrap counts carried across chunks)."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.sums: dict[str, ExactSum] = {}
+        self.max: dict[str, np.ndarray] = {}
+        self.final_bias: np.ndarray | None = None
+        self.last_yaw: float | None = None
+        self.wraps = 0
+
+    def _sum(self, name: str, values: np.ndarray) -> None:
+        self.sums.setdefault(name, ExactSum()).add(values)
+
+    def _max(self, name: str, value: np.ndarray) -> None:
+        self.max[name] = value if name not in self.max else np.maximum(self.max[name], value)
+
+    def add(self, t: np.ndarray, series: Mapping[str, np.ndarray]) -> None:
+        att = series["error/attitude_estimate"]
+        tilt = series["error/tilt_estimate"]
+        bias = series["error/gyro_bias_estimate"]
+        m = t.shape[0]
+        if m == 0:
+            return
+        self.n += m
+        self._max("att", np.abs(att).max(axis=0))
+        self._max("tilt", np.abs(tilt).max())
+        for k in range(3):
+            self._sum(f"att2_{k}", att[:, k] ** 2)
+            self._sum(f"bias2_{k}", bias[:, k] ** 2)
+        self._sum("tilt2", tilt**2)
+        self.final_bias = bias[-1].copy()
+        yaw = att[:, 2]
+        prev = yaw[0] if self.last_yaw is None else self.last_yaw
+        d = np.diff(np.concatenate([[prev], yaw]))
+        wraps = self.wraps + np.cumsum(np.where(d > math.pi, -1, np.where(d < -math.pi, 1, 0)))
+        y = yaw + TWO_PI * wraps
+        self.wraps = int(wraps[-1])
+        self.last_yaw = float(yaw[-1])
+        self._sum("t", t)
+        self._sum("tt", t * t)
+        self._sum("y", y)
+        self._sum("ty", t * y)
+
+    def result(self) -> dict[str, Any]:
+        n = self.n
+        mean = {k: v.value() / n for k, v in self.sums.items()}
+        st, stt = self.sums["t"].value(), self.sums["tt"].value()
+        sy, sty = self.sums["y"].value(), self.sums["ty"].value()
+        den = n * stt - st * st
+        slope = (n * sty - st * sy) / den if n > 1 and den > 0.0 else math.nan
+        assert self.final_bias is not None
+        return {
+            "attitude_estimate_error_max_rad_rpy": [_f(x) for x in self.max["att"]],
+            "attitude_estimate_error_rms_rad_rpy": [
+                _f(math.sqrt(mean[f"att2_{k}"])) for k in range(3)
+            ],
+            "tilt_estimate_error_max_rad": _f(self.max["tilt"]),
+            "tilt_estimate_error_rms_rad": _f(math.sqrt(mean["tilt2"])),
+            "gyro_bias_estimate_error_rms_rad_s_xyz": [
+                _f(math.sqrt(mean[f"bias2_{k}"])) for k in range(3)
+            ],
+            "gyro_bias_estimate_error_final_rad_s_xyz": [_f(x) for x in self.final_bias],
+            "yaw_drift_rate_rad_s": _f(abs(slope)),
+        }
 
 
 class _Settling:
@@ -450,6 +560,7 @@ class OnlineMetrics:
         self._yaw = _Settling(yaw_steps, yaw=True)
         self._pos = _Settling(position_steps, yaw=False)
         self._keys: frozenset[str] = frozenset()
+        self._est = _EstimateStats()
 
     def _sum(self, name: str, values: np.ndarray) -> None:
         self._sums.setdefault(name, ExactSum()).add(values)
@@ -506,16 +617,23 @@ class OnlineMetrics:
         if self.hover_force is not None:
             dev = series["rotor/force"] - self.hover_force
             self._sum("effort", np.sum(dev**2, axis=1))
+        if "error/attitude_estimate" in series:
+            self._est.add(t, series)
 
     def _mean(self, name: str) -> float:
         return self._sums[name].value() / self._counts[name]
 
     def result(
-        self, simulated_time_s: float, wall_s: float | None = None, uses_velocity: bool = False
+        self,
+        simulated_time_s: float,
+        wall_s: float | None = None,
+        uses_velocity: bool = False,
+        oracle_channels: Sequence[str] = (),
+        velocity_source: str = "none",
     ) -> dict[str, Any]:
         """The metrics dict (as :func:`compute_metrics`)."""
         out: dict[str, Any] = {name: None for name in METRIC_DOCS}
-        out["uses_velocity"] = bool(uses_velocity)
+        _flags(out, uses_velocity, oracle_channels, velocity_source)
         out["simulated_time_s"] = float(simulated_time_s)
         if self.ticks:
             values = np.array(sorted(self.ticks), dtype=np.int64)
@@ -549,6 +667,8 @@ class OnlineMetrics:
         out["rotor_speed_min_rad_s"] = _f(mn["w"])
         if self.hover_force is not None:
             out["control_effort_rms_n"] = _f(math.sqrt(self._mean("effort")))
+        if self._est.n:
+            out.update(self._est.result())
         return out
 
 
@@ -573,7 +693,7 @@ def evaluate_thresholds(
                     for v, lim in zip(value, limit, strict=True)
                 )
             )
-        elif isinstance(value, bool) or value is None or isinstance(value, list | tuple):
+        elif isinstance(value, bool | str) or value is None or isinstance(value, list | tuple):
             ok = False
         else:
             ok = value >= limit if lower else value <= limit

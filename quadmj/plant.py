@@ -39,7 +39,7 @@ BODY = "quadrotor"
 IMU_SITE = "imu"
 ROTOR_SITES = ("r1", "r2", "r3", "r4")
 ACTUATORS = ("thrust1", "thrust2", "thrust3", "thrust4")
-SENSORS = ("position", "accelerometer", "gyro", "attitude")
+SENSORS = ("position", "accelerometer", "gyro")
 NUMERIC_K = "thrust_factor"
 NUMERIC_C = "drag_factor"
 NUMERIC_IR = "rotor_inertia"
@@ -269,7 +269,6 @@ class SensorLayout:
     position: tuple[int, int]
     accelerometer: tuple[int, int]
     gyro: tuple[int, int]
-    attitude: tuple[int, int]
 
 
 class Plant:

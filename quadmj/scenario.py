@@ -47,6 +47,7 @@ from quadmj._checks import string as _string
 from quadmj._checks import vec3 as _vec3
 from quadmj._yaml import FileProblem, parse_yaml, read_regular_file, regular_file_problem
 from quadmj.errors import ConfigError
+from quadmj.estimation import ALIGNMENTS, EstimatorSettings
 from quadmj.resources import default_scene
 from quadmj.types import Vec3
 
@@ -80,10 +81,20 @@ INTEGRATORS: tuple[str, ...] = ("RK4", "Euler", "implicitfast", "implicit")
 CONTROLLER_MODELS: tuple[str, ...] = ("nominal", "actual")
 """Accepted values of ``plant.controller_model``."""
 
-SENSOR_NAMES: tuple[str, ...] = ("position", "accelerometer", "gyro", "attitude")
-"""The sensors of ``sensors``, in the order they are documented."""
+SENSOR_NAMES: tuple[str, ...] = ("position", "accelerometer", "gyro")
+"""The sensors of ``sensors``, in documented order (the only ones a controller reads)."""
 
-ORACLE_CHANNELS: tuple[str, ...] = ("velocity",)
+REMOVED_SENSORS: Mapping[str, str] = {
+    "attitude": (
+        "the attitude sensor no longer exists: a controller reads only position, accelerometer "
+        "and gyro, and the attitude is estimated on board (section estimator:, "
+        "docs/estimation.md); remove the key (to fly on the true attitude for an ablation, use "
+        "controller.oracle: [attitude])"
+    ),
+}
+"""Sensors that earlier versions had, with the reason they are gone (naming one fails)."""
+
+ORACLE_CHANNELS: tuple[str, ...] = ("velocity", "attitude")
 """Ground-truth channels a scenario may enable in ``controller.oracle``."""
 
 OVERRIDE_SOURCE = "--set"
@@ -164,19 +175,17 @@ class SensorConfig:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class SensorsConfig:
-    """The four sensors a controller sees (see :class:`quadmj.types.Measurement`).
+    """The three sensors a controller sees (see :class:`quadmj.types.Measurement`).
 
     Attributes:
       position: position of the IMU site in W [m].
       accelerometer: specific force in B [m/s^2].
       gyro: body rates in B [rad/s].
-      attitude: attitude, small-angle error [rad].
     """
 
     position: SensorConfig = field(default_factory=SensorConfig)
     accelerometer: SensorConfig = field(default_factory=SensorConfig)
     gyro: SensorConfig = field(default_factory=SensorConfig)
-    attitude: SensorConfig = field(default_factory=SensorConfig)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -243,6 +252,7 @@ class Scenario:
       seed: seed of every random stream in the run.
       plant: the simulated vehicle.
       sensors: the sensor error models.
+      estimator: the onboard attitude estimator's alignment and gains (quadmj.estimation).
       disturbances: the raw ``disturbances`` mapping, read-only; build it with
         ``quadmj.disturbances.build_disturbances(scenario.disturbances, timestep, rng)``.
       initial: the initial state.
@@ -265,6 +275,7 @@ class Scenario:
     seed: int = 0
     plant: PlantConfig
     sensors: SensorsConfig = field(default_factory=SensorsConfig)
+    estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
     disturbances: Mapping[str, Any] = field(default_factory=_empty_mapping)
     initial: InitialState = field(default_factory=InitialState)
     reference: Mapping[str, Any]
@@ -670,6 +681,7 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
 
     plant = _plant(_mapping(doc.get("plant"), "plant"), base_dir)
     sensors = _sensors(_mapping(doc.get("sensors"), "sensors"), dt)
+    estimator = _estimator(_mapping(doc.get("estimator"), "estimator"))
     initial = _initial(_mapping(doc.get("initial"), "initial"))
     termination = _termination(_mapping(doc.get("termination"), "termination"))
     if termination.ground_z is not None and initial.position[2] <= termination.ground_z:
@@ -695,6 +707,7 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
         seed=seed,
         plant=plant,
         sensors=sensors,
+        estimator=estimator,
         disturbances=disturbances,
         initial=initial,
         reference=reference,
@@ -783,6 +796,9 @@ def _plant(section: dict[str, Any], base_dir: Path) -> PlantConfig:
 
 
 def _sensors(section: dict[str, Any], dt: float) -> SensorsConfig:
+    for name, why in REMOVED_SENSORS.items():
+        if name in section:
+            raise ConfigError(f"sensors.{name}", why)
     _check_keys(section, "sensors", _schema_keys(SensorsConfig))
     return SensorsConfig(
         **{
@@ -837,6 +853,30 @@ def _sensor(section: dict[str, Any], prefix: str, dt: float) -> SensorConfig:
         latency=latency,
         sample_substeps=sample_substeps,
         latency_steps=latency_steps,
+    )
+
+
+def _estimator(section: dict[str, Any]) -> EstimatorSettings:
+    _check_keys(section, "estimator", _schema_keys(EstimatorSettings))
+
+    def gain(name: str, **limits: Any) -> float:
+        return _number(_get(section, EstimatorSettings, name), f"estimator.{name}", **limits)
+
+    misalignment = _vec3(_get(section, EstimatorSettings, "misalignment"), "estimator.misalignment")
+    if max(abs(a) for a in misalignment) >= math.pi / 2:
+        raise ConfigError(
+            "estimator.misalignment",
+            f"expected angles below pi/2 rad in magnitude, got {_show(list(misalignment))}",
+        )
+    return EstimatorSettings(
+        alignment=_choice(
+            _get(section, EstimatorSettings, "alignment"), "estimator.alignment", ALIGNMENTS
+        ),
+        misalignment=misalignment,
+        k_attitude=gain("k_attitude", lo=0.0, lo_open=True),
+        k_bias=gain("k_bias", lo=0.0),
+        position_bandwidth=gain("position_bandwidth", lo=0.0, lo_open=True),
+        bias_max=gain("bias_max", lo=0.0, lo_open=True),
     )
 
 
@@ -938,20 +978,21 @@ def _controller(section: dict[str, Any]) -> ControllerConfig:
         raise _expected("controller.oracle", "each channel at most once", oracle_raw)
 
     uses = tuple(getattr(cls, "oracle_channels", ()))
+    allowed = uses + tuple(getattr(cls, "optional_oracle_channels", ()))
     needed = [c for c in uses if c not in oracle_raw]
     if needed:
         raise _CrossError(
             "controller.oracle",
             f"controller {name!r} reads ground truth through oracle channel(s) "
             f"{', '.join(needed)}; enable them with controller.oracle: [{', '.join(needed)}] "
-            "(results are then marked uses_velocity: true)",
+            "(results then list them in oracle_channels)",
             ["controller.name"],
         )
-    extra = [c for c in oracle_raw if c not in uses]
+    extra = [c for c in oracle_raw if c not in allowed]
     if extra:
         raise _CrossError(
             "controller.oracle",
-            f"controller {name!r} uses no oracle channel {', '.join(extra)}; remove it",
+            f"controller {name!r} cannot use oracle channel {', '.join(extra)}; remove it",
             ["controller.name"],
         )
     return ControllerConfig(name=name, gains=_freeze(gains), oracle=tuple(oracle_raw))

@@ -1,12 +1,12 @@
 """The sensor layer: turns MuJoCo's exact sensor readings into what a controller may see.
 
 MuJoCo stores but never applies a sensor's ``noise`` attribute, so quadmj applies its own model,
-per sensor (position, accelerometer, gyro, attitude), all from one ``numpy.random.Generator``:
+per sensor (position, accelerometer, gyro: the three a controller may read), all from one
+``numpy.random.Generator``:
 
 * **sample rate** ``rate`` [Hz] with zero-order hold: a new sample is taken at physics steps
   0, n, 2n, ... with n = 1/(rate dt); between samples the last one is held. ``None``: every step.
-* **white noise** ``noise_std`` per axis, drawn at each sample (units of the sensor; for the
-  attitude, radians of a small rotation applied in the body frame).
+* **white noise** ``noise_std`` per axis, drawn at each sample (units of the sensor).
 * **bias**: starts at ``bias_initial_std`` * N(0, 1) per axis and walks by
   ``bias_walk_std * sqrt(T_s)`` * N(0, 1) at every sample (T_s the sample period), i.e. a random
   walk of density ``bias_walk_std`` [units/sqrt(s)].
@@ -15,7 +15,7 @@ per sensor (position, accelerometer, gyro, attitude), all from one ``numpy.rando
 
 Order of random draws (this is what makes runs reproducible): the normals come from one generator
 in blocks of 8192. At construction each noisy sensor with an initial bias takes 3, in the fixed
-order position, accelerometer, gyro, attitude; then every sample of a noisy sensor takes 6
+order position, accelerometer, gyro; then every sample of a noisy sensor takes 6
 (3 noise, 3 bias walk), sensors in the same order within a step. A sensor whose settings are all
 zero draws nothing and costs nothing.
 """
@@ -75,21 +75,21 @@ def _normals(rng: np.random.Generator, block: int = 8192):
 
 
 class _Channel:
-    """One sensor: sampling, noise, bias and latency for a 3-vector (or a quaternion)."""
+    """One sensor: sampling, noise, bias and latency for a 3-vector."""
 
     __slots__ = (
         "bias",
         "delay",
         "held",
-        "is_quat",
         "n",
         "noise",
         "normals",
         "period",
+        "sampled_bias",
         "walk",
     )
 
-    def __init__(self, s: SensorSettings, dt: float, is_quat: bool, normals, name: str):
+    def __init__(self, s: SensorSettings, dt: float, normals, name: str):
         self.n = 1 if s.rate is None else steps_per(1.0 / s.rate, dt, f"sensor {name}: 1/rate")
         if self.n < 1:
             raise ValueError(f"sensor {name}: rate {s.rate} Hz is faster than the physics step")
@@ -101,21 +101,24 @@ class _Channel:
         self.normals = normals
         b0 = s.bias_initial_std
         self.bias = [b0 * next(normals) for _ in range(3)] if b0 > 0 else [0.0, 0.0, 0.0]
-        self.is_quat = is_quat
         self.held: tuple[float, ...] | None = None
+        self.sampled_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def sample(self, true: Sequence[float]) -> tuple[float, ...]:
         nx = self.normals
         sn = self.noise
         b = self.bias
-        e = [b[0] + sn * next(nx), b[1] + sn * next(nx), b[2] + sn * next(nx)]
+        self.sampled_bias = (b[0], b[1], b[2])
+        out = (
+            true[0] + (b[0] + sn * next(nx)),
+            true[1] + (b[1] + sn * next(nx)),
+            true[2] + (b[2] + sn * next(nx)),
+        )
         w = self.walk
         b[0] += w * next(nx)
         b[1] += w * next(nx)
         b[2] += w * next(nx)
-        if self.is_quat:
-            return _perturb_quat(true, e)
-        return (true[0] + e[0], true[1] + e[1], true[2] + e[2])
+        return out
 
     def read(self, i: int, true: Sequence[float]) -> tuple[float, ...]:
         if i % self.n == 0 or self.held is None:
@@ -128,26 +131,6 @@ class _Channel:
             d.append(out)
             out = d[0]
         return out
-
-
-def _perturb_quat(q: Sequence[float], e: Sequence[float]) -> tuple[float, float, float, float]:
-    """q (x) exp(e/2): a small rotation e [rad] in the body frame applied to q (w x y z)."""
-    ex, ey, ez = e
-    a = math.sqrt(ex * ex + ey * ey + ez * ez)
-    if a < 1e-12:
-        dw, dx, dy, dz = 1.0, 0.5 * ex, 0.5 * ey, 0.5 * ez
-    else:
-        s = math.sin(0.5 * a) / a
-        dw, dx, dy, dz = math.cos(0.5 * a), s * ex, s * ey, s * ez
-    w, x, y, z = q
-    rw = w * dw - x * dx - y * dy - z * dz
-    rx = w * dx + x * dw + y * dz - z * dy
-    ry = w * dy - x * dz + y * dw + z * dx
-    rz = w * dz + x * dy - y * dx + z * dw
-    n = math.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
-    if rw < 0.0:  # keep the hemisphere of w >= 0 like MuJoCo's framequat normally is
-        n = -n
-    return (rw / n, rx / n, ry / n, rz / n)
 
 
 def _is_ideal(s: SensorSettings) -> bool:
@@ -164,43 +147,54 @@ class SensorLayer:
     """Builds a :class:`~quadmj.types.Measurement` from ``data.sensordata`` every physics step.
 
     Args:
-      layout: where the four sensors sit in ``sensordata`` (from the plant).
-      settings: per-sensor settings, an object with attributes position, accelerometer, gyro and
-        attitude (the scenario's ``sensors`` section); ``None`` for ideal sensors.
+      layout: where the three sensors sit in ``sensordata`` (from the plant).
+      settings: per-sensor settings, an object with attributes position, accelerometer and gyro
+        (the scenario's ``sensors`` section); ``None`` for ideal sensors.
       dt: physics time step [s].
       rng: the scenario's generator; the only source of randomness here.
     """
 
     def __init__(self, layout: SensorLayout, settings, dt: float, rng: np.random.Generator):
         normals = _normals(rng)
-        names = ("position", "accelerometer", "gyro", "attitude")
+        names = ("position", "accelerometer", "gyro")
         chans: list[_Channel | None] = []
         for name in names:
             s = IDEAL if settings is None else getattr(settings, name)
-            chans.append(
-                None if _is_ideal(s) else _Channel(s, dt, name == "attitude", normals, name)
-            )
+            chans.append(None if _is_ideal(s) else _Channel(s, dt, normals, name))
         self._chans = tuple(chans)
         self.ideal = all(c is None for c in chans)
         # One getter per sensor, resolved once: raw sensordata list -> that sensor's tuple.
         self._get = tuple(
             itemgetter(*range(a, a + n))
-            for a, n in (layout.position, layout.accelerometer, layout.gyro, layout.attitude)
+            for a, n in (layout.position, layout.accelerometer, layout.gyro)
         )
 
     def measure(self, i: int, t: float, sensordata: np.ndarray) -> Measurement:
         """The measurement at physics step ``i`` (time ``t``), from the exact ``sensordata``."""
         raw = sensordata.tolist()
-        gp, ga, gg, gq = self._get
-        p, acc, gyr, att = gp(raw), ga(raw), gg(raw), gq(raw)
+        gp, ga, gg = self._get
+        p, acc, gyr = gp(raw), ga(raw), gg(raw)
         if not self.ideal:
-            cp, ca, cg, cq = self._chans
+            cp, ca, cg = self._chans
             if cp is not None:
                 p = cp.read(i, p)
             if ca is not None:
                 acc = ca.read(i, acc)
             if cg is not None:
                 gyr = cg.read(i, gyr)
-            if cq is not None:
-                att = cq.read(i, att)
-        return Measurement(t, p, acc, gyr, att)  # type: ignore[arg-type]
+        return Measurement(t, p, acc, gyr)  # type: ignore[arg-type]
+
+    @property
+    def gyro_bias(self) -> tuple[float, float, float]:
+        """The true gyro bias in the latest gyro sample [rad/s] (ground truth for the recording;
+        with latency, the controller sees it a few steps later)."""
+        c = self._chans[2]
+        return (0.0, 0.0, 0.0) if c is None else c.sampled_bias
+
+    def gyro_bias_getter(self):
+        """A cheap callable returning :attr:`gyro_bias` (resolved once, for the run loop)."""
+        c = self._chans[2]
+        if c is None:
+            zero = (0.0, 0.0, 0.0)
+            return lambda: zero
+        return lambda: c.sampled_bias

@@ -37,6 +37,7 @@ from quadmj.controllers.base import Controller, VehicleParams
 from quadmj.disturbances import build_disturbances
 from quadmj.episode import Episode
 from quadmj.errors import ConfigError, InitialStateError
+from quadmj.estimation import estimate_errors
 from quadmj.metrics import OnlineMetrics, evaluate_thresholds
 from quadmj.outputs import RunInterrupted
 from quadmj.plant import Plant, apply_overrides, load_spec, mujoco_warnings, vehicle_params
@@ -127,6 +128,8 @@ class Result:
             "seed": self.scenario.seed,
             "controller": self.scenario.controller.name,
             "uses_velocity": self.metrics.get("uses_velocity", False),
+            "oracle_channels": list(self.scenario.controller.oracle),
+            "velocity_source": self.episode.meta.get("velocity_source", "none"),
             "versions": self.episode.meta.get("versions", {}),
         }
 
@@ -283,7 +286,13 @@ def build(scenario: Scenario, models: ModelCache | None = None) -> Setup:
     # The scenario loader has checked the oracle channels against the controller's declaration.
     cls = registry.get(scenario.controller.name)
     gains = cls.validate_gains(dict(scenario.controller.gains))
-    controller = cls(told, gains, scenario.control_period)
+    controller = cls(
+        told,
+        gains,
+        scenario.control_period,
+        estimator=scenario.estimator,
+        oracle=scenario.controller.oracle,
+    )
     trajectory, disturbances, sensors = episode_streams(scenario, plant)
     quat = quat_from_euler(*scenario.initial.attitude)
     return Setup(scenario, plant, nominal, controller, trajectory, disturbances, sensors, quat)
@@ -434,10 +443,15 @@ def run(
     qa, va = plant.qpos_adr, plant.dof_adr
     ref = traj.sample(0.0)
     meas = sens.measure(0, 0.0, d.sensordata)
-    oracle_on = "velocity" in ctrl.oracle_channels
-    if oracle_on:
-        ctrl.observe_oracle(Oracle(tuple(d.qvel[va : va + 3].tolist())))
-    ctrl.reset(meas, ref)
+    oracle_on = bool(ctrl.enabled_oracle)
+    q0 = d.qpos[qa + 3 : qa + 7].tolist()
+    tick_q = (q0[0], q0[1], q0[2], q0[3])  # the true attitude at the last controller tick
+    oracle = Oracle(tuple(d.qvel[va : va + 3].tolist()), tick_q) if oracle_on else None
+    # The true initial attitude, handed over once as the estimator's alignment (quadmj.estimation).
+    ctrl.start(meas, ref, setup.initial_quaternion, oracle)
+    est = ctrl.estimator
+    gyro_truth = sens.gyro_bias_getter()
+    tick_b = gyro_truth()
 
     # Row buffer: row i of the episode is packed straight from the step's floats into one
     # preallocated float64 chunk (columns: _ROW_LAYOUT, then the controller's signals), so the
@@ -508,7 +522,7 @@ def run(
     perf = time.perf_counter_ns
     tick = ticks_ns.append
     # Resolved once: bound methods and views into MjData (its buffers never move).
-    sample, measure, update, signals = traj.sample, sens.measure, ctrl.update, ctrl.signals
+    sample, measure, update, signals = traj.sample, sens.measure, ctrl.step, ctrl.signals
     set_controls, step = plant.set_controls, plant.step
     sensordata = d.sensordata
     qpos = d.qpos[qa : qa + 7]
@@ -529,12 +543,14 @@ def run(
                             ref = sample(t)
                             meas = measure(i, t, sensordata)
                         if i % sub == 0:
+                            tick_q = (pos[3], pos[4], pos[5], pos[6])
                             if oracle_on:
-                                ctrl.observe_oracle(Oracle((vel[0], vel[1], vel[2])))
+                                oracle = Oracle((vel[0], vel[1], vel[2]), tick_q)
                             t0 = perf()
-                            cmd = update(meas, ref)
+                            cmd = update(meas, ref, oracle)
                             tick(perf() - t0)
                             sig = signals()
+                            tick_b = gyro_truth()
                         if not dist_zero:  # otherwise xfrc_applied stays zero from the reset
                             force, torque = dist.sample(t)
                             plant.set_disturbance(force, torque)
@@ -551,7 +567,11 @@ def run(
                             *meas.position,
                             *meas.specific_force,
                             *meas.angular_rate,
-                            *meas.quaternion,
+                            *est.quaternion,
+                            *est.bias,
+                            *est.innovation,
+                            *tick_b,
+                            *tick_q,
                             *cmd,
                             *plant.forces,
                             *force,
@@ -594,7 +614,9 @@ def run(
             bar = None
         n_rows = i + 1 if n_steps else 0  # every iteration records its row before it can stop
         sim_time = n_rows * dt
-        metrics = online.result(sim_time, wall_s, ctrl.uses_velocity)
+        metrics = online.result(
+            sim_time, wall_s, ctrl.uses_velocity, ctrl.enabled_oracle, ctrl.velocity_source
+        )
         checks = evaluate_thresholds(metrics, sc.thresholds)
         violations = [c for c in checks if not c["passed"]]
         msg = _MESSAGES[reason]
@@ -639,7 +661,11 @@ _ROW_LAYOUT: tuple[tuple[str, int], ...] = (
     ("measurement/position", 3),
     ("measurement/specific_force", 3),
     ("measurement/angular_rate", 3),
-    ("measurement/quaternion", 4),
+    ("estimator/quaternion", 4),
+    ("estimator/gyro_bias", 3),
+    ("estimator/innovation", 3),
+    ("truth/gyro_bias", 3),  # in the gyro sample of the last controller tick
+    ("_tick/quaternion", 4),  # truth at the last controller tick (not a series: for the errors)
     ("rotor/command", 4),
     ("rotor/force", 4),
     ("disturbance/force", 3),
@@ -665,9 +691,22 @@ def _chunk_series(setup: Setup, rows: np.ndarray) -> dict[str, np.ndarray]:
     s: dict[str, np.ndarray] = {key: col[key] for key, _ in _ROW_LAYOUT[:4]}  # truth/...
     quats = col["truth/quaternion"].tolist()
     s["truth/euler"] = np.array([euler_from_quat(q) for q in quats]).reshape(n, 3)
-    for key, _ in _ROW_LAYOUT[4:12]:  # reference/... and measurement/...
+    for key, _ in _ROW_LAYOUT[4:11]:  # reference/... and measurement/...
         s[key] = col[key]
     s["error/position"] = s["truth/position"] - s["reference/position"]
+    for key in ("estimator/quaternion", "estimator/gyro_bias", "estimator/innovation"):
+        s[key] = col[key]
+    s["truth/gyro_bias"] = col["truth/gyro_bias"]
+    # The estimate is held between controller ticks: its errors are against the truth of the
+    # tick that produced it, carried in the row.
+    s.update(
+        estimate_errors(
+            col["_tick/quaternion"],
+            col["estimator/quaternion"],
+            col["truth/gyro_bias"],
+            col["estimator/gyro_bias"],
+        )
+    )
     cmd = col["rotor/command"]
     force = col["rotor/force"]
     s["rotor/command"] = cmd
@@ -701,6 +740,8 @@ def _episode_meta(setup: Setup) -> dict[str, Any]:
         "seed": sc.seed,
         "controller": ctrl.name,
         "uses_velocity": ctrl.uses_velocity,
+        "oracle_channels": list(ctrl.enabled_oracle),
+        "velocity_source": ctrl.velocity_source,
         "versions": versions(),
         "timestep": sc.timestep,
         "rotor_speed_limits": [vh.rotor_speed_min, vh.rotor_speed_max],

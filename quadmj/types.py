@@ -18,21 +18,21 @@ Quat = tuple[float, float, float, float]
 class Measurement(NamedTuple):
     """What a controller may see at one tick, as the sensor layer produced it (noise included).
 
-    There is deliberately no velocity field.
+    The three sensors of a real vehicle and nothing else: there is deliberately no velocity and
+    no attitude field. The attitude is estimated on board from these (quadmj.estimation); the
+    true attitude and velocity reach a controller only through an enabled :class:`Oracle`.
 
     Attributes:
       t: simulation time of the tick [s].
       position: position of the IMU site in W [m].
       specific_force: accelerometer, proper acceleration in B [m/s^2] (+g e3 at hover).
       angular_rate: gyro, body rates (p, q, r) in B [rad/s].
-      quaternion: attitude, body -> world, (w, x, y, z).
     """
 
     t: float
     position: Vec3
     specific_force: Vec3
     angular_rate: Vec3
-    quaternion: Quat
 
 
 class Reference(NamedTuple):
@@ -58,8 +58,14 @@ class Reference(NamedTuple):
 class Oracle(NamedTuple):
     """Ground truth that only an explicitly enabled oracle channel delivers (see controllers.base).
 
+    The run loop fills both fields every tick when any channel is enabled; a controller reads
+    only the channels the scenario enabled (``controller.oracle``), and every result of such a
+    run lists them in ``oracle_channels``.
+
     Attributes:
-      velocity: true linear velocity of the centre of mass in W [m/s].
+      velocity: true linear velocity of the centre of mass in W [m/s] (channel ``velocity``).
+      attitude: true attitude, body -> world, (w, x, y, z) (channel ``attitude``).
     """
 
     velocity: Vec3
+    attitude: Quat

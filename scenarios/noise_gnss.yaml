@@ -4,8 +4,12 @@ description: >
   latency, hovering, 20 s. Far outside the paper's design point: its filter is a 40 rad/s
   dirty derivative of a signal that jumps every 100 ms. This scenario runs the paper's gains
   softened for the sensor (kp 4, kd 4, A 4, B 3: the same structure, bandwidth matched to the
-  10 Hz sensor) and the benchmark shows the printed gains against it. Expect errors of a few
-  centimetres, dominated by the noise itself.
+  10 Hz sensor) and the benchmark shows the printed gains against it. The onboard estimator is
+  softened the same way (TMO bandwidth 1 rad/s, k_attitude 0.3, k_bias 0.1): with its default
+  10 rad/s it turns the 2 cm noise and the 100 ms-old samples into 0.1 rad of tilt-estimate error
+  and the vehicle flies metres off (measured 2.95 m). Measured with these settings: 90 mm at
+  most, 38 mm RMS (91 / 39 mm on the true attitude), tilt-estimate error 0.3 mrad at most. Expect
+  errors of a few centimetres, dominated by the noise itself.
 duration: 20.0
 initial:
   position: [0.0, 0.0, 2.0]
@@ -13,6 +17,7 @@ reference:
   type: hover
 sensors:
   position: {noise_std: 0.02, rate: 10.0, latency: 0.05}
+estimator: {position_bandwidth: 1.0, k_attitude: 0.3, k_bias: 0.1}
 controller:
   name: hierarchical_blf
   gains: {kp: 4.0, kd: 4.0, A: 4.0, B: 3.0}

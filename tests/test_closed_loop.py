@@ -262,3 +262,42 @@ def test_control_period_limit_matches_the_zero_order_hold_analysis(period, stabl
         assert r.metrics["position_error_final_m"] < 1e-6
     else:
         assert sat > 0.5 and last_second.mean() > 0.5
+
+
+def test_perturbing_the_accelerometer_changes_the_flight():
+    """Issue 12: the accelerometer is really used (it once changed nothing); the estimator turns
+    a bias into a tilt estimate and the vehicle flies differently."""
+    base = ["duration=2"]
+    clean = run(load_scenario(SCENARIOS / "step_x.yaml", base))
+    biased = run(
+        load_scenario(
+            SCENARIOS / "step_x.yaml",
+            [*base, "sensors.accelerometer={bias_initial_std: 0.05}", "seed=3"],
+        )
+    )
+    noisy = run(
+        load_scenario(SCENARIOS / "step_x.yaml", [*base, "sensors.accelerometer={noise_std: 0.05}"])
+    )
+    p = clean.episode["truth/position"]
+    for other in (biased, noisy):
+        assert np.abs(other.episode["truth/position"] - p).max() > 1e-6
+    # a bias b_a is a tilt of b_a/g to the estimator, which the vehicle then flies
+    assert biased.metrics["tilt_estimate_error_max_rad"] > 1e-3
+
+
+def test_the_estimator_keeps_the_paper_result_on_the_paper_scenario():
+    """CONTROL_SPEC 11 with the estimator in the loop (ideal sensors): the same run as on the
+    true attitude, to the last digits that matter."""
+    est = run(load_scenario(SCENARIOS / "hover_yaw.yaml", ["duration=3"]))
+    ora = run(
+        load_scenario(SCENARIOS / "hover_yaw.yaml", ["duration=3", "controller.oracle=[attitude]"])
+    )
+    assert est.metrics["uses_attitude_oracle"] is False and ora.metrics["uses_attitude_oracle"]
+    ez, ez_o = (
+        est.metrics["position_error_max_m_xyz"][2],
+        ora.metrics["position_error_max_m_xyz"][2],
+    )
+    assert ez == pytest.approx(4.66e-3, rel=0.1) and ez == pytest.approx(ez_o, rel=1e-9)
+    assert max(est.metrics["position_error_max_m_xyz"][:2]) < 1e-6
+    assert max(est.metrics["attitude_error_max_rad_rpy"][:2]) < 1e-6
+    assert est.metrics["tilt_estimate_error_max_rad"] < 1e-12

@@ -15,6 +15,7 @@ from quadmj.controllers import registry
 from quadmj.controllers.base import VehicleParams
 from quadmj.controllers.hierarchical_blf import HierarchicalBLF
 from quadmj.errors import ConfigError, InitialStateError
+from quadmj.estimation import AttitudeEstimator, EstimatorSettings
 from quadmj.plant import Plant
 from quadmj.rotations import (
     euler_from_quat,
@@ -22,6 +23,7 @@ from quadmj.rotations import (
     log_cosh,
     quat_from_euler,
     rotation_from_euler,
+    rotation_from_quat,
     second_order_zoh,
 )
 from quadmj.sensors import SensorLayer
@@ -321,12 +323,48 @@ def test_commands_are_bit_identical_when_only_the_true_velocity_differs():
         ctrl = blf()
         ref = Reference((0.0, 0.0, 3.0), (0.1, 0, 0), (0, 0, 0), (0, 0, 0), 0.1, 0.0)
         meas = sensors.measure(0, 0.0, plant.data.sensordata)
-        ctrl.reset(meas, ref)
+        ctrl.start(meas, ref, quat_from_euler(0.05, -0.03, 0.2))
         out = []
         for i in range(5):  # same measurements each time: the state is frozen, not stepped
-            out.append(ctrl.update(sensors.measure(i, i * 0.001, plant.data.sensordata), ref))
+            out.append(ctrl.step(sensors.measure(i, i * 0.001, plant.data.sensordata), ref))
         cmds.append(out)
     assert cmds[0] == cmds[1]
+
+
+class _PoisonedVelocity(AttitudeEstimator):
+    def update(self, meas):
+        super().update(meas)
+        self.velocity = (math.nan, math.nan, math.nan)
+
+
+def _blf_ticks(poison_velocity=False, accelerometer_bias=0.0, n=50):
+    """Ticks of the paper controller on a fixed, slightly tilted hover measurement stream."""
+    ctrl = blf()
+    if poison_velocity:  # the estimator's internal velocity must never reach this controller
+        ctrl.estimator = _PoisonedVelocity(EstimatorSettings(), ctrl.period, 9.81)
+    ref = Reference((0.0, 0.0, 3.0), (0.1, 0, 0), (0, 0, 0), (0, 0, 0), 0.1, 0.0)
+    q0 = quat_from_euler(0.05, -0.03, 0.2)
+    f = tuple(np.array(rotation_from_quat(q0)).T @ [0.0, 0.0, 9.81])
+    out = []
+    for i in range(n):
+        fi = (f[0] + accelerometer_bias, f[1], f[2]) if i else f
+        meas = Measurement(i * 0.001, (0.01, -0.02, 3.0 - 1e-4 * i), fi, (0.1, -0.2, 0.05))
+        if i == 0:
+            ctrl.start(meas, ref, q0)
+        out.append(ctrl.step(meas, ref))
+    return out
+
+
+def test_the_paper_controller_never_reads_the_estimators_velocity():
+    assert HierarchicalBLF.velocity_source == "none"
+    assert _blf_ticks() == _blf_ticks(poison_velocity=True)
+
+
+def test_the_accelerometer_reaches_the_commands():
+    # issue 12: it used to be read by nobody (perturbing it left the commands bit-identical)
+    base, biased = _blf_ticks(), _blf_ticks(accelerometer_bias=0.05)
+    assert base[0] == biased[0]
+    assert max(abs(a - b) for a, b in zip(base[-1], biased[-1], strict=True)) > 1e-6
 
 
 # --- contract: gains, registry, precondition ----------------------------------------------------
@@ -349,10 +387,10 @@ def test_unknown_controller_and_unknown_gain_list_what_is_valid():
 def test_refuses_to_start_outside_the_barrier():
     c = blf()
     ref = Reference((0, 0, 3.0), (0, 0, 0), (0, 0, 0), (0, 0, 0), 0.0, 0.0)
-    meas = Measurement(0.0, (0, 0, 3.0), (0, 0, 9.81), (0, 0, 0), quat_from_euler(1.0, 0, 0))
+    meas = Measurement(0.0, (0, 0, 3.0), (0, 0, 9.81), (0, 0, 0))
     with pytest.raises(InitialStateError, match="roll error .* outside the barrier"):
-        c.reset(meas, ref)
-    c.reset(meas._replace(quaternion=quat_from_euler(0.5, 0, 0)), ref)  # inside: fine
+        c.start(meas, ref, quat_from_euler(1.0, 0, 0))
+    c.start(meas, ref, quat_from_euler(0.5, 0, 0))  # inside: fine
 
 
 def test_entry_point_group_lists_the_builtin_controllers():

@@ -33,12 +33,12 @@ def _rollout(env, policy):
     return np.array(pos), np.array(ref), obs, rewards
 
 
-def test_observation_spec_is_the_measurement_without_velocity():
+def test_observation_spec_is_the_measurement_without_velocity_or_attitude():
     env = make_env(SCENARIOS / "hover_yaw.yaml", ["duration=0.01"])
     spec = env.observation_spec()
     assert tuple(spec) == MEASUREMENT_KEYS == Measurement._fields
-    assert not any("velocity" in k for k in spec)
-    assert spec["t"].shape == () and spec["quaternion"].shape == (4,)
+    assert not any("velocity" in k or "quaternion" in k or "attitude" in k for k in spec)
+    assert spec["t"].shape == ()
     for k in ("position", "specific_force", "angular_rate"):
         assert spec[k].shape == (3,)
     ts = env.reset()

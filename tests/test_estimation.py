@@ -24,7 +24,6 @@ from quadmj.types import Measurement
 
 G = 9.81
 H = 1e-3
-NAN4 = (math.nan,) * 4  # the attitude field a controller must not need (removed in the contract)
 
 
 def _qmul(a, b):
@@ -125,7 +124,7 @@ def run_estimator(truth, duration, settings=DEFAULTS, gyro_bias=(0, 0, 0), est=N
         t = k * H
         p, q, w, f = truth(t)
         wm = (w[0] + gyro_bias[0], w[1] + gyro_bias[1], w[2] + gyro_bias[2])
-        meas = Measurement(t, p, f, wm, NAN4)
+        meas = Measurement(t, p, f, wm)
         if k == 0:
             est.reset(meas, q)
         else:
@@ -207,11 +206,13 @@ def test_tilt_converges_from_misalignment_where_observable():
     assert tilt[0] > 0.15
     assert tilt[t > 15.0].max() < 1e-4
     assert np.abs(err[t > 15.0, 2] - 0.3).max() < 0.01
-    # tumbling slowly at rest (f sweeps through the body), without bias learning: the whole tilt
-    # converges like exp(-k1 t)
+    # tumbling slowly at rest (f sweeps through the body), without bias learning: the tilt
+    # converges to within the discretisation's assumption of a body-fixed specific force over a
+    # tick (the held thrust of a flying vehicle); at rest f is world-fixed and that costs
+    # (h/2) |omega x f| / g = 3e-5 rad here
     s = EstimatorSettings(misalignment=(0.15, -0.1, 0.3), k_bias=1e-9)
     t, _, tilt, _ = run_estimator(spin(rate=(0.05, -0.04, 0.2)), 10.0, s)
-    assert tilt[t > 8.0].max() < 1e-6
+    assert tilt[t > 8.0].max() < 5e-5
 
 
 def test_tilt_error_decays_at_the_designed_rate():
@@ -255,12 +256,16 @@ def _lyapunov_run(bias, k_bias, misalignment=(0.3, -0.2, 0.0), steps=20000):
     p, q, w, f = spin(rate=(0.0, 0.0, 0.0))(0.0)
     wm = tuple(np.array(w) + bias)
     est = AttitudeEstimator(s, H, G)
-    est.reset(Measurement(0.0, p, f, wm, NAN4), q)
+    est.reset(Measurement(0.0, p, f, wm), q)
+    # the exact reference: start the TMO at the true world specific force g e3 (at rest), as if
+    # it had converged; a misaligned reset otherwise starts it at R_hat f_B
+    r = _R(est.quaternion) @ np.array(f)
+    est._xi = (-r[0], -r[1], G - r[2])
     fu = np.array(f) / np.linalg.norm(f)
     values, sig2 = [], []
     for k in range(steps + 1):
         if k:
-            est.update(Measurement(k * H, p, f, wm, NAN4))
+            est.update(Measurement(k * H, p, f, wm))
         bt = bias - np.array(est.bias)
         v = 1.0 - float((_R(est.quaternion) @ fu)[2])
         values.append(v + float(bt @ bt) / (2 * s.k_attitude * s.k_bias))
@@ -293,14 +298,14 @@ def test_level_alignment_reads_roll_and_pitch_from_the_accelerometer():
     f = tuple(_R(q).T @ np.array([0.0, 0.0, G]))
     assert level_attitude(f) == pytest.approx((roll, pitch, 0.0), abs=1e-12)
     est = AttitudeEstimator(EstimatorSettings(alignment="level"), H, G)
-    est.reset(Measurement(0.0, (0, 0, 1), f, (0, 0, 0), NAN4))
+    est.reset(Measurement(0.0, (0, 0, 1), f, (0, 0, 0)))
     assert euler_from_quat(est.quaternion) == pytest.approx((roll, pitch, 0.0), abs=1e-12)
 
 
 def test_aligned_needs_the_initial_attitude():
     est = AttitudeEstimator(EstimatorSettings(), H, G)
     with pytest.raises(ValueError, match="initial attitude"):
-        est.reset(Measurement(0.0, (0, 0, 1), (0, 0, G), (0, 0, 0), NAN4))
+        est.reset(Measurement(0.0, (0, 0, 1), (0, 0, G), (0, 0, 0)))
 
 
 def test_accelerometer_bias_shows_as_tilt_as_the_physics_says():
@@ -315,3 +320,36 @@ def test_accelerometer_bias_shows_as_tilt_as_the_physics_says():
 
     _, err, _, _ = run_estimator(biased, 20.0)
     assert err[-1, 1] == pytest.approx(-math.atan2(ba, G), rel=1e-3)
+
+
+def test_a_non_finite_sample_is_dropped_not_kept_forever():
+    # one NaN position and one inf accelerometer sample must not freeze the correction: the
+    # estimate ends where the clean run ends
+    truth = spin(rate=(0.0, 0.0, 0.2))
+
+    def run(faulty):
+        est = AttitudeEstimator(EstimatorSettings(misalignment=(0.1, 0.0, 0.0)), H, G)
+        for k in range(8001):
+            p, q, w, f = truth(k * H)
+            if faulty and k == 500:
+                p = (math.nan, 0.0, 1.0)
+            if faulty and k == 700:
+                f = (math.inf, 0.0, G)
+            meas = Measurement(k * H, p, f, w)
+            if k == 0:
+                est.reset(meas, q)
+            else:
+                est.update(meas)
+            assert all(math.isfinite(x) for x in (*est.velocity, *est.innovation, *est.bias))
+        return tilt_error(est.quaternion, q)
+
+    clean, faulty = run(False), run(True)
+    assert faulty == pytest.approx(clean, rel=0.05)
+    assert faulty < 1e-3
+
+
+def test_aligned_start_is_exactly_the_alignment_even_at_gimbal_lock():
+    q = quat_from_euler(0.3, math.pi / 2, 0.5)
+    est = AttitudeEstimator(EstimatorSettings(), H, G)
+    est.reset(Measurement(0.0, (0, 0, 1), (0, 0, G), (0, 0, 0)), q)
+    assert np.allclose(_R(est.quaternion), _R(q), atol=1e-15)

@@ -352,7 +352,9 @@ def coupled_linear_tilt(t, settings, x0=1.0):
     a[3, 2], a[3, 4] = -kv, 1.0
     a[4, 1], a[4, 2] = G, -kx
     lam, vec = np.linalg.eig(a)
-    c = np.linalg.solve(vec, np.array([x0, 0.0, 0.0, 0.0, 0.0]))
+    # the reset starts the TMO at f_hat_W = R_hat f (xi = 0): F(0) = g x0, sigma(0) = 0
+    # (estimator's change at 00:40, from an at-rest prior f_hat_W = g e3, i.e. F(0) = 0)
+    c = np.linalg.solve(vec, np.array([x0, 0.0, 0.0, 0.0, G * x0]))
     return np.real(vec[0] @ (c[:, None] * np.exp(np.outer(lam, np.atleast_1d(t))))), lam
 
 
@@ -476,7 +478,10 @@ def test_manoeuvres_leave_no_tilt_error(motion, heading):
     tilt = tilt_error(r_hat, truth.R)
     assert gravity_filter_error.max() > 0.07
     assert tilt.max() < 2e-4  # the largest during the ramp from rest (a jerk the TMO lags)
-    assert tilt[truth.t > 4.0].max() < 2e-5  # discretisation: second order (h = 1 ms)
+    # discretisation: the TMO takes the accelerometer sample at t_k as the specific force over
+    # [t_{k-1}, t_k] (the plant's zero-order-hold thrust); on this continuous truth that costs
+    # about h |f_dot| / 2 (estimator, 00:45: was < 2e-5 with the trapezoid of two samples)
+    assert tilt[truth.t > 4.0].max() < 4e-5
     assert tilt.max() < 2e-3 * gravity_filter_error.max()
 
 
@@ -527,7 +532,9 @@ def test_free_fall_has_no_direction_to_align_and_is_survived():
     r_hat, b_hat = run(truth)
     tilt = tilt_error(r_hat, truth.R)
     assert np.isfinite(r_hat).all() and np.isfinite(b_hat).all()
-    assert tilt.max() < 1e-6
+    # the jumps of f into and out of free fall fall between samples; the TMO's zero-order-hold
+    # reading of the accelerometer (estimator, 00:45) gives a one-tick velocity error there
+    assert tilt.max() < 5e-5
     # with accelerometer noise the direction of f is noise while falling: bounded, then recovered
     r_hat, b_hat = run(truth, accel_noise=0.05, seed=3)
     tilt = tilt_error(r_hat, truth.R)
@@ -575,12 +582,6 @@ def test_sign_of_the_alignment_quaternion_is_irrelevant():
     assert tilt_error(r_a, truth.R)[0] == pytest.approx(math.hypot(0.1, 0.05), rel=1e-9)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="estimator: one NaN position sample leaves p_hat/v_hat/xi NaN forever, so sigma = 0 on "
-    "every later tick while the quaternion stays finite (silent pure gyro integration); "
-    "reported in COORD.log 00:16 (verify -> estimator)",
-)
 def test_a_non_finite_position_sample_is_rejected_or_survived():
     truth = level_hover(4.0)
     est = AttitudeEstimator(EstimatorSettings(), H, G)
@@ -595,4 +596,20 @@ def test_a_non_finite_position_sample_is_rejected_or_survived():
             return  # loud rejection is an acceptable contract
     assert np.isfinite(est.velocity).all()
     r_hat = matrix_of_quaternion(np.array(est.quaternion))
-    assert tilt_error(r_hat, truth.R[-1]) < 1e-3  # still corrected after the bad sample
+    # still corrected after the bad sample: as far as the clean run (the estimator's reset now
+    # starts f_hat_W at R_hat f, so 0.1 rad takes longer than 4 s to fall below 1e-3)
+    clean = AttitudeEstimator(EstimatorSettings(), H, G)
+    clean.reset(measurement(0.0, tuple(truth.p[0]), tuple(truth.f[0]), (0.0, 0.0, 0.0)), tuple(q0))
+    for k in range(1, len(truth.t)):
+        clean.update(
+            measurement(
+                float(truth.t[k]),
+                tuple(truth.p[k].tolist()),
+                tuple(truth.f[k].tolist()),
+                (0.0, 0.0, 0.0),
+            )
+        )
+    r_clean = matrix_of_quaternion(np.array(clean.quaternion))
+    assert tilt_error(r_hat, truth.R[-1]) == pytest.approx(
+        tilt_error(r_clean, truth.R[-1]), rel=1e-3
+    )

@@ -103,7 +103,7 @@ def test_observations_equal_the_dm_env_and_the_cli_run_bit_for_bit():
         return o[:n, [i for i, k in enumerate(names) if k.startswith(prefix + "[")]]
 
     ep = cli.episode
-    for key in ("position", "specific_force", "angular_rate", "quaternion"):
+    for key in ("position", "specific_force", "angular_rate"):
         np.testing.assert_array_equal(cols(key), ep[f"measurement/{key}"])
     np.testing.assert_array_equal(cols("reference_position"), ep["reference/position"])
     # the dm_env environment (flat), driven by the same actions, sees the same vectors

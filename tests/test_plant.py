@@ -169,7 +169,7 @@ def test_accelerometer_reads_plus_g_at_hover_and_zero_in_free_fall(plant):
     assert R.shape == (3, 3)
 
 
-def test_gyro_reads_body_rate_and_position_and_attitude_sensors(plant):
+def test_gyro_reads_body_rate_and_position_sensor_and_there_is_no_attitude_sensor(plant):
     eul = (0.3, 0.2, -0.7)
     R = rotation_from_euler(*eul)
     w_world = np.array([0.1, -0.4, 0.9])
@@ -179,8 +179,13 @@ def test_gyro_reads_body_rate_and_position_and_attitude_sensors(plant):
     lay = plant.layout
     np.testing.assert_allclose(sd[lay.gyro[0] : lay.gyro[0] + 3], w_body, atol=1e-12)
     np.testing.assert_allclose(sd[lay.position[0] : lay.position[0] + 3], [1, -2, 3], atol=1e-12)
-    q = sd[lay.attitude[0] : lay.attitude[0] + 4]
-    np.testing.assert_allclose(np.abs(q @ np.array(quat_from_euler(*eul))), 1.0, atol=1e-12)
+    # exactly the three sensors a controller may read (CONTROL_SPEC 3)
+    assert [plant.model.sensor(i).name for i in range(plant.model.nsensor)] == [
+        "position",
+        "accelerometer",
+        "gyro",
+    ]
+    assert not hasattr(lay, "attitude")
 
 
 def test_no_velocity_sensor_in_the_model(plant):

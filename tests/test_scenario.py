@@ -304,7 +304,7 @@ def test_unknown_key(tmp_path: Path, scene: Path) -> None:
     message = error(tmp_path, with_lines("sensors: {gyro: {noise: 1}}"))
     assert message.startswith("s.yaml: sensors.gyro.noise: unknown key; valid keys: noise_std, ")
     assert error(tmp_path, with_lines("sensors: {gps: {}}")).startswith(
-        "s.yaml: sensors.gps: unknown key; valid keys: position, accelerometer, gyro, attitude"
+        "s.yaml: sensors.gps: unknown key; valid keys: position, accelerometer, gyro"
     )
 
 
@@ -335,7 +335,8 @@ def test_unknown_key(tmp_path: Path, scene: Path) -> None:
         ("sensors: {gyro: 3}", "sensors.gyro: expected a mapping, got 3"),
         (
             "controller: {name: hierarchical_blf, oracle: velocity}",
-            "controller.oracle: expected a list of oracle channels (velocity), got 'velocity'",
+            "controller.oracle: expected a list of oracle channels (velocity, attitude), got "
+            "'velocity'",
         ),
         (
             "thresholds: {position_error_rms_m: fast}",
@@ -469,8 +470,8 @@ def test_sensor_rate_and_latency_must_fit_the_timestep(tmp_path: Path, scene: Pa
         "s.yaml: sensors.gyro.rate: expected at most the physics rate 1/timestep = 1000 Hz, "
         "got 2000"
     )
-    assert error(tmp_path, with_lines("sensors: {attitude: {latency: 0.0015}}")) == (
-        "s.yaml: sensors.attitude.latency: expected an integer multiple of timestep 0.001 s, "
+    assert error(tmp_path, with_lines("sensors: {accelerometer: {latency: 0.0015}}")) == (
+        "s.yaml: sensors.accelerometer.latency: expected an integer multiple of timestep 0.001 s, "
         "got 0.0015"
     )
     s = load(tmp_path, with_lines("sensors: {position: {rate: 100, latency: 0.02}}"))
@@ -499,7 +500,48 @@ def test_model_path_is_relative_to_the_scenario_file(tmp_path: Path) -> None:
 def test_oracle_channels(tmp_path: Path, scene: Path) -> None:
     text = MINIMAL.replace("{name: hierarchical_blf}", "{name: hierarchical_blf, oracle: [speed]}")
     assert error(tmp_path, text) == (
-        "s.yaml: controller.oracle: expected oracle channels from velocity, got 'speed'"
+        "s.yaml: controller.oracle: expected oracle channels from velocity, attitude, got 'speed'"
+    )
+    # any controller may fly on the true attitude (an ablation); velocity needs a declaration
+    text = MINIMAL.replace(
+        "{name: hierarchical_blf}", "{name: hierarchical_blf, oracle: [attitude]}"
+    )
+    assert load(tmp_path, text).controller.oracle == ("attitude",)
+    text = MINIMAL.replace(
+        "{name: hierarchical_blf}", "{name: hierarchical_blf, oracle: [velocity]}"
+    )
+    assert error(tmp_path, text) == (
+        "s.yaml: controller.oracle: controller 'hierarchical_blf' cannot use oracle channel "
+        "velocity; remove it"
+    )
+
+
+def test_the_attitude_sensor_is_gone_and_says_why(tmp_path: Path, scene: Path) -> None:
+    message = error(tmp_path, with_lines("sensors: {attitude: {noise_std: 0.001}}"))
+    assert message.startswith("s.yaml: sensors.attitude: the attitude sensor no longer exists")
+    assert "estimated on board" in message and "controller.oracle: [attitude]" in message
+
+
+def test_estimator_section(tmp_path: Path, scene: Path) -> None:
+    s = load(tmp_path, MINIMAL)
+    assert s.estimator.alignment == "aligned" and s.estimator.misalignment == (0.0, 0.0, 0.0)
+    s = load(
+        tmp_path,
+        with_lines("estimator: {alignment: level, misalignment: [0.1, 0, 0.2], k_attitude: 3}"),
+    )
+    assert s.estimator.alignment == "level"
+    assert s.estimator.misalignment == (0.1, 0.0, 0.2) and s.estimator.k_attitude == 3.0
+    assert error(tmp_path, with_lines("estimator: {alignment: gps}")) == (
+        "s.yaml: estimator.alignment: expected one of aligned, level, got 'gps'"
+    )
+    assert error(tmp_path, with_lines("estimator: {k_bias: -1}")).startswith(
+        "s.yaml: estimator.k_bias: expected"
+    )
+    assert error(tmp_path, with_lines("estimator: {misalignment: [2, 0, 0]}")).startswith(
+        "s.yaml: estimator.misalignment: expected angles below pi/2"
+    )
+    assert error(tmp_path, with_lines("estimator: {gain: 1}")).startswith(
+        "s.yaml: estimator.gain: unknown key; valid keys: alignment, misalignment"
     )
 
 
@@ -539,7 +581,7 @@ def test_controller_that_needs_an_oracle(tmp_path: Path, scene: Path, fake_regis
     assert s.controller.oracle == ("velocity",)
     text = MINIMAL.replace("{name: hierarchical_blf}", "{name: fake, oracle: [velocity]}")
     assert error(tmp_path, text) == (
-        "s.yaml: controller.oracle: controller 'fake' uses no oracle channel velocity; remove it"
+        "s.yaml: controller.oracle: controller 'fake' cannot use oracle channel velocity; remove it"
     )
     # the partner key came from --set, so --set is named
     assert error(tmp_path, text, ("controller.name=fake",)).startswith("--set: controller.oracle")
@@ -706,7 +748,8 @@ def test_to_dict_round_trip(tmp_path: Path, scene: Path) -> None:
     assert json.loads(json.dumps(d)) == d  # plain JSON types only
     assert list(d) == [
         "name", "description", "duration", "timestep", "control_period", "record_rate", "seed",
-        "plant", "sensors", "disturbances", "initial", "reference", "controller", "termination",
+        "plant", "sensors", "estimator", "disturbances", "initial", "reference", "controller",
+        "termination",
         "thresholds",
     ]  # fmt: skip
     assert d["plant"]["model"] == str(scene.resolve())

@@ -9,15 +9,16 @@ from quadmj.plant import SensorLayout
 from quadmj.scenario import SensorConfig as S
 from quadmj.scenario import SensorsConfig as Settings
 from quadmj.sensors import SensorLayer, steps_per
+from quadmj.types import Measurement
 
 DT = 0.001
-LAYOUT = SensorLayout(position=(0, 3), accelerometer=(3, 3), gyro=(6, 3), attitude=(9, 4))
+LAYOUT = SensorLayout(position=(0, 3), accelerometer=(3, 3), gyro=(6, 3))
 
 
 def _truth(i: int) -> np.ndarray:
     """A known, time-varying sensordata block (position ramps so latency is visible)."""
     t = i * DT
-    return np.array([t, 2 * t, -t, 0, 0, 9.81, 0.1, 0.2, 0.3, 1.0, 0, 0, 0])
+    return np.array([t, 2 * t, -t, 0, 0, 9.81, 0.1, 0.2, 0.3])
 
 
 def _run(settings, n: int, seed: int = 0):
@@ -29,7 +30,8 @@ def test_ideal_sensors_pass_the_exact_values_through():
     out = _run(None, 5)
     for i, m in enumerate(out):
         assert m.position == tuple(_truth(i)[0:3])
-        assert m.quaternion == (1.0, 0.0, 0.0, 0.0)
+        assert m.specific_force == tuple(_truth(i)[3:6])
+        assert m.angular_rate == tuple(_truth(i)[6:9])
         assert m.t == i * DT
 
 
@@ -83,13 +85,16 @@ def test_rate_and_latency_combine():
         assert x == pytest.approx((j // 5) * 5 * DT, abs=1e-15)
 
 
-def test_attitude_noise_is_a_small_rotation_of_the_stated_size():
-    sigma = 1e-3
-    out = _run(Settings(attitude=S(noise_std=sigma)), 5000)
-    q = np.array([m.quaternion for m in out])
-    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
-    angle_axis = 2 * q[:, 1:4]  # small angles: rotation vector = 2 (x, y, z) for w ~ 1
-    np.testing.assert_allclose(angle_axis.std(axis=0), sigma, rtol=0.05)
+def test_there_is_no_attitude_sensor_and_the_gyro_bias_is_reported():
+    assert Measurement._fields == ("t", "position", "specific_force", "angular_rate")
+    layer = SensorLayer(
+        LAYOUT, Settings(gyro=S(bias_initial_std=0.01)), DT, np.random.default_rng(1)
+    )
+    m = layer.measure(0, 0.0, _truth(0))
+    # the bias the layer reports is the one in the sample (no noise here)
+    np.testing.assert_allclose(np.array(m.angular_rate) - [0.1, 0.2, 0.3], layer.gyro_bias)
+    assert max(abs(b) for b in layer.gyro_bias) > 0.0
+    assert SensorLayer(LAYOUT, None, DT, np.random.default_rng(1)).gyro_bias == (0.0, 0.0, 0.0)
 
 
 def test_same_seed_same_samples_other_seed_other_samples():

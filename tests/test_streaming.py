@@ -88,6 +88,13 @@ def _synthetic(rng: np.random.Generator, n: int):
         "controller/guard": rng.random(n),
         "controller/barrier_margin": rng.random(n),
     }
+    if rng.random() < 0.7:  # the onboard estimator's errors (a yaw error drifting through +-pi)
+        yaw_err = np.mod(0.9 * t + rng.standard_normal(n) * 0.01 + np.pi, 2 * np.pi) - np.pi
+        series["error/attitude_estimate"] = np.column_stack(
+            [rng.standard_normal((n, 2)) * 1e-3, yaw_err]
+        )
+        series["error/tilt_estimate"] = np.abs(rng.standard_normal(n)) * 1e-3
+        series["error/gyro_bias_estimate"] = rng.standard_normal((n, 3)) * 1e-4
     steps_p = sorted(rng.uniform(-1, n * dt * 1.2, rng.integers(0, 6)).tolist())
     steps_y = sorted(rng.uniform(-1, n * dt * 1.2, rng.integers(0, 6)).tolist())
     if n and rng.random() < 0.5:

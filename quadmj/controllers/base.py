@@ -2,14 +2,24 @@
 
 A controller is a plain Python object. It is built from the vehicle's *nominal* model, its gains
 and its tick period; it never sees ``MjModel``/``MjData``. Each tick it gets a
-:class:`~quadmj.types.Measurement` (no velocity field) and a :class:`~quadmj.types.Reference` and
-returns four rotor thrust commands in newtons. See ``docs/controllers.md`` for a worked plugin.
+:class:`~quadmj.types.Measurement` (position, accelerometer, gyro: no velocity, no attitude) and a
+:class:`~quadmj.types.Reference` and returns four rotor thrust commands in newtons. See
+``docs/controllers.md`` for a worked plugin.
 
-Velocity reaches a controller only through the opt-in *oracle channel*: a controller class that
-lists ``"velocity"`` in :attr:`Controller.oracle_channels` gets :meth:`Controller.observe_oracle`
-called before every :meth:`Controller.update` with the true velocity, and the run refuses to start
-unless the scenario enables that channel (``controller.oracle: [velocity]``). Every result of such
-a run is marked ``uses_velocity: true``.
+**The onboard estimator.** Every controller composes an
+:class:`~quadmj.estimation.AttitudeEstimator` (``self.estimator``, built from the scenario's
+``estimator:`` section). The run loop calls :meth:`Controller.start` once and
+:meth:`Controller.step` every tick; these advance the estimator with the measurement and then call
+the subclass's :meth:`reset` / :meth:`update`, where the laws read ``self.attitude`` (the attitude
+estimate, a unit quaternion w x y z) and ``self.rate`` (the bias-corrected gyro). The estimator's
+internal velocity is for controllers that declare ``velocity_source = "estimator"`` only.
+
+**Oracle channels.** Ground truth reaches a controller only through an opt-in channel enabled by
+the scenario (``controller.oracle: [...]``): ``velocity`` (the true velocity, for controllers that
+list it in :attr:`Controller.oracle_channels`, which then *require* it) and ``attitude`` (any
+controller: ``self.attitude`` is then the true attitude and ``self.rate`` the raw gyro, as the
+paper assumes; an ablation). The enabled channels arrive through :meth:`observe_oracle` before
+each tick, and every result lists them in ``oracle_channels`` (``uses_velocity`` kept).
 """
 
 from __future__ import annotations
@@ -20,7 +30,12 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from quadmj import _checks as checks
-from quadmj.types import Measurement, Oracle, Reference
+from quadmj.errors import ConfigError
+from quadmj.estimation import AttitudeEstimator, EstimatorSettings
+from quadmj.types import Measurement, Oracle, Quat, Reference, Vec3
+
+VELOCITY_SOURCES: tuple[str, ...] = ("none", "oracle", "estimator", "finite_difference")
+"""Where a controller's velocity comes from (``Controller.velocity_source``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,7 +94,10 @@ class Controller:
     Class attributes:
       name: registry name used in scenarios.
       GAINS: default gains, name -> float or tuple of floats. Defines the valid gain names.
-      oracle_channels: ground-truth channels the controller needs (only ``"velocity"`` exists).
+      oracle_channels: ground-truth channels the controller needs (the scenario must enable them).
+      optional_oracle_channels: channels the scenario may enable for an ablation (``attitude``).
+      velocity_source: where the law's velocity comes from, one of :data:`VELOCITY_SOURCES`
+        (``none`` for the velocity-free controller; metrics report it).
       signal_names: names of the internal signals returned by :meth:`signals`, in order.
       signal_sizes: number of float components of each signal.
       has_barrier: True when the controller reports barrier margins (``barrier_margin`` signal).
@@ -88,26 +106,92 @@ class Controller:
     name: ClassVar[str] = ""
     GAINS: ClassVar[Mapping[str, Any]] = {}
     oracle_channels: ClassVar[tuple[str, ...]] = ()
+    optional_oracle_channels: ClassVar[tuple[str, ...]] = ("attitude",)
+    velocity_source: ClassVar[str] = "none"
     signal_names: ClassVar[tuple[str, ...]] = ()
     signal_sizes: ClassVar[tuple[int, ...]] = ()
     has_barrier: ClassVar[bool] = False
 
-    def __init__(self, vehicle: VehicleParams, gains: Mapping[str, Any], period: float):
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        gains: Mapping[str, Any],
+        period: float,
+        estimator: EstimatorSettings | None = None,
+        oracle: tuple[str, ...] | None = None,
+    ):
         """Builds the controller.
 
         Args:
           vehicle: the nominal model.
           gains: gains already validated by :meth:`validate_gains` (defaults filled in).
           period: tick period h [s].
+          estimator: the onboard estimator's settings (default: :class:`EstimatorSettings`).
+          oracle: the enabled oracle channels (default: exactly :attr:`oracle_channels`).
         """
         self.vehicle = vehicle
         self.gains = dict(gains)
         self.period = float(period)
+        self.estimator = AttitudeEstimator(
+            estimator or EstimatorSettings(), self.period, vehicle.gravity
+        )
+        enabled = tuple(self.oracle_channels if oracle is None else oracle)
+        allowed = self.oracle_channels + self.optional_oracle_channels
+        bad = [c for c in enabled if c not in allowed] + [
+            c for c in self.oracle_channels if c not in enabled
+        ]
+        if bad:
+            raise ConfigError(
+                "oracle", f"controller '{self.name}' cannot run with oracle channels {enabled!r}"
+            )
+        self.enabled_oracle: tuple[str, ...] = enabled
+        self._attitude_oracle = "attitude" in enabled
+        self.oracle: Oracle | None = None
+        self.attitude: Quat = (1.0, 0.0, 0.0, 0.0)
+        self.rate: Vec3 = (0.0, 0.0, 0.0)
 
     @property
     def uses_velocity(self) -> bool:
         """Whether this controller reads the true velocity (through the oracle channel)."""
-        return "velocity" in self.oracle_channels
+        return "velocity" in self.enabled_oracle
+
+    def start(
+        self,
+        meas: Measurement,
+        ref: Reference,
+        alignment: Quat | None,
+        oracle: Oracle | None = None,
+    ) -> None:
+        """The first tick: aligns the estimator, then :meth:`reset`.
+
+        Args:
+          alignment: the true initial attitude, handed over once for the estimator's ``aligned``
+            alignment (as after a ground alignment); not used afterwards.
+          oracle: ground truth, when any oracle channel is enabled.
+        """
+        if oracle is not None:
+            self.observe_oracle(oracle)
+        est = self.estimator
+        est.reset(meas, alignment)
+        if self._attitude_oracle and self.oracle is not None:
+            self.attitude, self.rate = self.oracle.attitude, meas.angular_rate
+        else:
+            self.attitude, self.rate = est.quaternion, est.rate
+        self.reset(meas, ref)
+
+    def step(
+        self, meas: Measurement, ref: Reference, oracle: Oracle | None = None
+    ) -> tuple[float, float, float, float]:
+        """One tick: advances the estimator with ``meas``, then :meth:`update`."""
+        if oracle is not None:
+            self.observe_oracle(oracle)
+        est = self.estimator
+        est.update(meas)
+        if self._attitude_oracle:
+            self.attitude, self.rate = self.oracle.attitude, meas.angular_rate  # type: ignore[union-attr]
+        else:
+            self.attitude, self.rate = est.quaternion, est.rate
+        return self.update(meas, ref)
 
     @classmethod
     def validate_gains(cls, gains: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -146,16 +230,26 @@ class Controller:
     def reset(self, meas: Measurement, ref: Reference) -> None:
         """Initialises the internal state from the first measurement.
 
+        Called by :meth:`start` after the estimator's alignment: ``self.attitude`` and
+        ``self.rate`` hold the first estimate.
+
         Raises:
           InitialStateError: if the initial state violates the controller's precondition.
         """
 
     def observe_oracle(self, oracle: Oracle) -> None:
-        """Receives ground truth; called before :meth:`update` only for oracle controllers."""
-        raise NotImplementedError(f"controller '{self.name}' uses no oracle channel")
+        """Receives ground truth before a tick, only when an oracle channel is enabled.
+
+        Subclasses that override it must call ``super().observe_oracle(oracle)``.
+        """
+        self.oracle = oracle
 
     def update(self, meas: Measurement, ref: Reference) -> tuple[float, float, float, float]:
-        """One tick: returns the rotor thrust commands (f1, f2, f3, f4) [N]."""
+        """One tick: returns the rotor thrust commands (f1, f2, f3, f4) [N].
+
+        Called by :meth:`step` after the estimator's update: read the attitude from
+        ``self.attitude`` and the body rate from ``self.rate``, not from the measurement.
+        """
         raise NotImplementedError
 
     def signals(self) -> tuple[float, ...]:

@@ -11,8 +11,12 @@
   (5.3-5.6), torque with the corrected signs;
 * allocation with priority thrust > roll/pitch > yaw (6); discrete update order of section 7.
 
-It reads only position, attitude (from the quaternion) and the gyro; it never receives velocity
-and has no oracle channel. Deviations from the spec, and why:
+It reads only position, accelerometer and gyro: the attitude its laws use is the onboard estimate
+(``self.attitude``, quadmj.estimation, CONTROL_SPEC 12) and the body rate the bias-corrected gyro
+(``self.rate``). It never receives any linear velocity, true or estimated (the estimator's
+internal velocity is not read here). With the ``attitude`` oracle channel it runs on the true
+attitude and the raw gyro instead (the paper's assumption; an ablation). Deviations from the
+spec, and why:
 
 * G_a compensation (6.3) uses the rotor speeds allocated at the previous tick (the spec allows it;
   |G_a| < 1e-3 N m) instead of a second allocation pass: it halves the allocation cost.
@@ -102,8 +106,10 @@ class HierarchicalBLF(Controller):
         if not 0.0 < gains["uz_min_fraction"] < 1.0:
             raise checks.expected("uz_min_fraction", "a number in (0, 1)", gains["uz_min_fraction"])
 
-    def __init__(self, vehicle: VehicleParams, gains: Mapping[str, Any], period: float):
-        super().__init__(vehicle, gains, period)
+    def __init__(
+        self, vehicle: VehicleParams, gains: Mapping[str, Any], period: float, **kwargs: Any
+    ):
+        super().__init__(vehicle, gains, period, **kwargs)
         g = self.gains
         h = self.period
         self._g = vehicle.gravity
@@ -227,7 +233,7 @@ class HierarchicalBLF(Controller):
         p, pd = meas.position, ref.position
         e = (p[0] - pd[0], p[1] - pd[1], p[2] - pd[2])
         self._qf = [-g["B"][i] * e[i] for i in range(3)]
-        phi, theta, psi = euler_from_quat(meas.quaternion)
+        phi, theta, psi = euler_from_quat(self.attitude)
         self._psi_c = [psi, 0.0]
         self._psi_raw, self._psi_raw_rate = ref.yaw, ref.yaw_rate
         psi_c0 = psi if g["yaw_ref"] == "filter" else ref.yaw
@@ -242,7 +248,7 @@ class HierarchicalBLF(Controller):
         ang_c, rate_c = self._commanded()
         e_ang = (phi - ang_c[0], theta - ang_c[1], wrap_angle(psi - ang_c[2]))
         for _ in range(2):
-            self._x_a = self._alpha((phi, theta, psi), meas.angular_rate, e_ang, rate_c)
+            self._x_a = self._alpha((phi, theta, psi), self.rate, e_ang, rate_c)
         for name, err, kb in (("roll", e_ang[0], g["kb_phi"]), ("pitch", e_ang[1], g["kb_theta"])):
             if abs(err) >= kb:
                 raise InitialStateError(
@@ -273,8 +279,8 @@ class HierarchicalBLF(Controller):
             ang_c, rate_c = self._commanded()
         phi_c, theta_c, psi_c = ang_c
         # 6. attitude errors, virtual rates, alpha_dot
-        phi, theta, psi = euler_from_quat(meas.quaternion)
-        om = meas.angular_rate
+        phi, theta, psi = euler_from_quat(self.attitude)
+        om = self.rate
         e_phi = phi - phi_c
         e_theta = theta - theta_c
         e_psi = wrap_angle(psi - psi_c)

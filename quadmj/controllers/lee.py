@@ -1,6 +1,8 @@
 """Baselines: geometric tracking control on SE(3) (Lee, Leok, McClamroch, CDC 2010).
 
-Two variants make the comparison with the velocity-free controller meaningful:
+Three variants make the comparison with the velocity-free controller meaningful. All of them fly
+on the onboard attitude estimate and the bias-corrected gyro (quadmj.estimation), like the
+velocity-free controller; they differ only in where the velocity comes from:
 
 * :class:`LeeOracle` reads the **true** velocity through the opt-in oracle channel: an upper bound
   on what velocity feedback buys. The scenario must say ``controller.oracle: [velocity]``; every
@@ -8,6 +10,9 @@ Two variants make the comparison with the velocity-free controller meaningful:
 * :class:`LeeEstimated` estimates the velocity from the position measurement (a finite difference
   over the time between new position samples, then a first-order low-pass): what a practitioner
   without a velocity sensor would do.
+* :class:`LeeINS` uses the onboard estimator's velocity (its translational motion observer, which
+  integrates the accelerometer and is corrected by the position): the fair "velocity-fed on the
+  same sensors" comparison. An estimate, not an oracle: metrics say ``velocity_source: estimator``.
 
 The law, in a z-up world (the paper is written z-down), with e_x = p - p_d, e_v = v - v_d:
 
@@ -72,8 +77,10 @@ class _Lee(Controller):
         "kW": (0.6, 0.6, 0.35),  # angular-rate gain [N m s/rad]
     }
 
-    def __init__(self, vehicle: VehicleParams, gains: Mapping[str, Any], period: float):
-        super().__init__(vehicle, gains, period)
+    def __init__(
+        self, vehicle: VehicleParams, gains: Mapping[str, Any], period: float, **kwargs: Any
+    ):
+        super().__init__(vehicle, gains, period, **kwargs)
         self._velocity: Vec3 = (0.0, 0.0, 0.0)
         self._signals: tuple[float, ...] = ()
 
@@ -92,7 +99,7 @@ class _Lee(Controller):
             + (m * vh.gravity if i == 2 else 0.0)
             for i in range(3)
         )
-        R = rotation_from_quat(meas.quaternion)
+        R = rotation_from_quat(self.attitude)
         b3 = (R[0][2], R[1][2], R[2][2])
         f = _dot(F, b3)
         b3d = _unit(F)  # type: ignore[arg-type]
@@ -113,7 +120,7 @@ class _Lee(Controller):
             E[0][i] * wd_d[0] + E[1][i] * wd_d[1] + E[2][i] * wd_d[2] for i in range(3)
         )
         wd = (wd0, wd1, wd2)
-        om = meas.angular_rate
+        om = self.rate
         eW = (om[0] - wd[0], om[1] - wd[1], om[2] - wd[2])
         J = vh.inertia
         Jw = (J[0] * om[0], J[1] * om[1], J[2] * om[2])
@@ -140,8 +147,10 @@ class LeeOracle(_Lee):
 
     name: ClassVar[str] = "lee_oracle"
     oracle_channels: ClassVar[tuple[str, ...]] = ("velocity",)
+    velocity_source: ClassVar[str] = "oracle"
 
     def observe_oracle(self, oracle: Oracle) -> None:
+        super().observe_oracle(oracle)
         self._velocity = oracle.velocity
 
 
@@ -149,13 +158,16 @@ class LeeEstimated(_Lee):
     """Geometric SE(3) tracking with velocity from filtered finite differences of position."""
 
     name: ClassVar[str] = "lee_estimated"
+    velocity_source: ClassVar[str] = "finite_difference"
     GAINS: ClassVar[Mapping[str, Any]] = {
         **_Lee.GAINS,
         "velocity_cutoff_hz": 15.0,  # first-order low-pass on the finite difference [Hz]
     }
 
-    def __init__(self, vehicle: VehicleParams, gains: Mapping[str, Any], period: float):
-        super().__init__(vehicle, gains, period)
+    def __init__(
+        self, vehicle: VehicleParams, gains: Mapping[str, Any], period: float, **kwargs: Any
+    ):
+        super().__init__(vehicle, gains, period, **kwargs)
         self._wc = 2.0 * math.pi * self.gains["velocity_cutoff_hz"]
         self._p_last: Vec3 | None = None
         self._t_last = 0.0
@@ -184,3 +196,13 @@ class LeeEstimated(_Lee):
             self._p_last = p
             self._t_last = meas.t
         return self._velocity
+
+
+class LeeINS(_Lee):
+    """Geometric SE(3) tracking with the onboard estimator's velocity (INS-style, estimated)."""
+
+    name: ClassVar[str] = "lee_ins"
+    velocity_source: ClassVar[str] = "estimator"
+
+    def _velocity_estimate(self, meas: Measurement) -> Vec3:
+        return self.estimator.velocity

@@ -27,6 +27,7 @@ _BUILTIN = {
     "hierarchical_blf": "quadmj.controllers.hierarchical_blf:HierarchicalBLF",
     "lee_oracle": "quadmj.controllers.lee:LeeOracle",
     "lee_estimated": "quadmj.controllers.lee:LeeEstimated",
+    "lee_ins": "quadmj.controllers.lee:LeeINS",
 }
 _runtime: dict[str, type[Controller]] = {}
 
