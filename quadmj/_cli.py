@@ -112,6 +112,11 @@ def classify(exc: BaseException) -> tuple[int, str]:
     code = getattr(exc, "exit_code", None)
     if isinstance(code, int) and not isinstance(code, bool):  # e.g. quadmj.errors.Interrupted
         return code, _one_line(exc) or "interrupted"
+    if isinstance(exc, SystemExit):  # raised inside a run (e.g. by a controller), not by us
+        where = _where(exc)
+        return EXIT_INTERNAL, f"internal error: SystemExit({exc.code!r}) raised inside the run" + (
+            f" (at {where})" if where else ""
+        )
     if isinstance(exc, KeyboardInterrupt):
         return EXIT_INTERRUPTED, "interrupted"
     if isinstance(exc, _bad_input_types()):

@@ -111,6 +111,8 @@ def load(path: Path) -> RunMetrics:
             doc = json.loads(text)
         except json.JSONDecodeError as exc:
             raise CompareError(f"{path}: not valid JSON: {exc}") from exc
+        except RecursionError:
+            raise CompareError(f"{path}: not valid JSON for quadmj: nested too deeply") from None
     if not isinstance(doc, dict):
         raise CompareError(f"{path}: expected a JSON object, got {type(doc).__name__}")
     metrics = doc.get("metrics")

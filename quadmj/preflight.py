@@ -7,8 +7,9 @@ that a run never spends minutes simulating only to find that it cannot write its
   and removed there).
 * :func:`check_recording_enabled`: the ``RERUN`` environment variable does not disable the
   recorder (``RERUN=off`` would fail every write after the physics).
-* :func:`check_output_names`: ``<name>.metrics.json`` and ``<name>.rrd`` are valid file names on
-  that file system (no ``/`` or NUL, at most ``NAME_MAX`` bytes with room for a temporary name).
+* :func:`check_output_names`: ``<name>.metrics.json``, ``<name>.rrd``, their temporaries and lock
+  are valid file names on that file system (no ``/`` or NUL, at most ``NAME_MAX`` bytes), and no
+  directory stands where a final file goes.
 * :func:`check_model`: ``plant.model`` is a regular, well-formed XML file whose root is
   ``<mujoco>`` and which compiles into a quadmj quadrotor (the body, sites, actuators, numerics
   and sensors the plant needs). MuJoCo's warnings are captured, so no ``MUJOCO_LOG.TXT``.
@@ -35,7 +36,6 @@ from quadmj.errors import ConfigError
 
 __all__ = [
     "OUTPUT_SUFFIXES",
-    "TEMP_NAME_ALLOWANCE",
     "Estimate",
     "check_model",
     "check_output_dir",
@@ -48,9 +48,6 @@ __all__ = [
 
 OUTPUT_SUFFIXES: tuple[str, ...] = (".metrics.json", ".rrd")
 """The files one run writes: ``<name><suffix>`` in ``--out``."""
-
-TEMP_NAME_ALLOWANCE = 32
-"""Bytes a temporary name may add to an output name while it is written (atomic rename)."""
 
 MEMORY_FACTOR = 2.5
 """In-memory episode bytes per recorded row, in units of the row buffer's ``8 * width`` bytes.
@@ -81,6 +78,13 @@ def check_output_dir(out: Path) -> None:
         writable.
     """
     out = Path(out)
+    if out.is_symlink() and not out.exists():
+        try:
+            os.stat(out)
+        except OSError as err:
+            if err.errno == errno.ELOOP:
+                raise ConfigError("", f"{out}: symlink loop", "--out") from None
+        raise ConfigError("", f"{out}: dangling symlink to {os.readlink(out)}", "--out") from None
     try:
         out.mkdir(parents=True, exist_ok=True)
     except FileExistsError:
@@ -128,24 +132,47 @@ def _name_max(out: Path) -> int:
 
 
 def check_output_names(out: Path, name: str, source: str, key: str = "name") -> None:
-    """Checks that the output files of scenario ``name`` are valid file names in ``out``.
+    """Checks the files a run of scenario ``name`` will create in ``out``: valid names, no
+    obstacle.
+
+    The names are those of :class:`quadmj.outputs.RunOutputs`: ``<name>.rrd``,
+    ``<name>.metrics.json``, their temporaries and the ``.<name>.lock`` of the pair.
 
     Raises:
       ConfigError: at ``key`` of ``source``, the name holds ``/`` or NUL, or a file name would be
-        longer than the file system's ``NAME_MAX`` (less :data:`TEMP_NAME_ALLOWANCE`).
+        longer than the file system's ``NAME_MAX``; at ``--out``, one of the final paths exists
+        and is a directory or another non-file (a commit would fail after the whole run).
     """
+    from quadmj.outputs import RunOutputs
+
     if not name or "/" in name or "\0" in name or name in (".", ".."):
         raise ConfigError(key, f"expected a file name without '/' or NUL, got {name!r}", source)
-    limit = _name_max(out) - TEMP_NAME_ALLOWANCE
-    for suffix in OUTPUT_SUFFIXES:
-        size = len(os.fsencode(name + suffix))
+    limit = _name_max(out)
+    outputs = RunOutputs(out, name)
+    finals = (outputs.rrd, outputs.metrics, outputs.lock)
+    for path in (*finals, outputs.rrd_tmp, outputs.metrics_tmp):
+        size = len(os.fsencode(path.name))
         if size > limit:
             raise ConfigError(
                 key,
-                f"expected a name whose output file names fit in {limit} bytes (NAME_MAX "
-                f"{limit + TEMP_NAME_ALLOWANCE} less {TEMP_NAME_ALLOWANCE} for a temporary "
-                f"name), got {size} bytes for '{name[:20]}...{suffix}'",
+                f"expected a name whose output files fit the file system's {limit}-byte limit "
+                f"(NAME_MAX), got {len(os.fsencode(name))} bytes: '{path.name[:24]}...' would be "
+                f"{size} bytes",
                 source,
+            )
+    for path in finals:
+        try:
+            mode = os.lstat(path).st_mode
+        except FileNotFoundError:
+            continue
+        except OSError as err:
+            raise ConfigError(
+                "", f"{path}: cannot inspect it: {_os_problem(err)}", "--out"
+            ) from None
+        if not (stat.S_ISREG(mode) or stat.S_ISLNK(mode)):
+            kind = "a directory" if stat.S_ISDIR(mode) else "not a regular file"
+            raise ConfigError(
+                "", f"{path}: expected a file (or nothing) there, got {kind}; remove it", "--out"
             )
 
 

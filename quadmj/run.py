@@ -366,7 +366,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             except OSError as exc:
                 batch.fail(path.name, exc, context=f"{path.name}: writing to --out {out}")
                 continue
-            except Exception as exc:
+            except (Exception, SystemExit) as exc:  # SystemExit: from a controller, say
                 batch.fail(path.name, exc, context=path.name)
                 continue
             results.append(result)

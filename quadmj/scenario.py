@@ -437,7 +437,9 @@ def _finish(err: ConfigError, source: str, overridden: Sequence[str]) -> ConfigE
     keys = (err.key, *getattr(err, "related", ()))
     if err.source:
         where = err.source
-    elif any(_matches(k, overridden) for k in keys):
+    elif any(_matches(k, overridden) or any(_matches(p, [k]) for p in overridden) for k in keys):
+        # the key was set by --set, lies inside a value --set gave, or holds a key --set created
+        # (an unknown section "nope" from --set nope.key=1)
         where = OVERRIDE_SOURCE
     else:
         where = source

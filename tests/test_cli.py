@@ -34,6 +34,42 @@ class ExplodingController(HierarchicalBLF):
         return super().update(meas, ref)
 
 
+class ExitingController(HierarchicalBLF):
+    """Calls sys.exit(0) inside update(): must not end the command silently with 0."""
+
+    name = "exiting"
+
+    def update(self, meas, ref):
+        raise SystemExit(0)
+
+
+def test_system_exit_inside_a_controller_is_an_internal_error(capsys, tmp_path, monkeypatch):
+    monkeypatch.setitem(registry._runtime, "exiting", ExitingController)
+    args = [SCENARIOS / "hover_yaw.yaml", "--set", "controller.name=exiting", *SHORT]
+    code, err, _ = cli(capsys, *args, "--out", tmp_path)
+    assert code == 3
+    assert len(err) == 1 and err[0].startswith(
+        "error: hover_yaw.yaml: internal error: SystemExit(0) raised inside the run (at tests/"
+    ), err
+
+
+def test_an_unknown_key_from_set_names_set(capsys, tmp_path, no_physics):
+    code, err, _ = cli(
+        capsys, SCENARIOS / "hover_yaw.yaml", "--set", "nope.key=1", "--out", tmp_path
+    )
+    assert code == 2 and err[0].startswith("error: --set: nope: unknown key; valid keys: "), err
+
+
+def test_compare_calls_deep_json_bad_input(capsys, tmp_path):
+    from quadmj import compare
+
+    deep = tmp_path / "deep.json"
+    deep.write_text('{"x":' * 100_000 + "1" + "}" * 100_000)
+    assert compare.main([str(deep), str(deep)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"quadmj.compare: error: {deep}: not valid JSON for quadmj: nested too deeply"]
+
+
 @pytest.fixture
 def exploding(monkeypatch: pytest.MonkeyPatch) -> str:
     monkeypatch.setitem(registry._runtime, "exploding", ExplodingController)
@@ -197,7 +233,34 @@ def test_a_name_too_long_for_the_file_system(capsys, tmp_path, no_physics):
         capsys, SCENARIOS / "hover_yaw.yaml", "--set", "name=" + "n" * 250, "--out", tmp_path
     )
     assert code == 2 and len(err) == 1
-    assert err[0].startswith("error: --set: name: expected a name whose output file names fit in ")
+    assert err[0].startswith(
+        "error: --set: name: expected a name whose output files fit the file system's 255-byte "
+        "limit (NAME_MAX), got 250 bytes: "
+    ), err
+
+
+def test_an_obstacle_where_an_output_goes(capsys, tmp_path, no_physics):
+    out = tmp_path / "out"
+    for obstacle in (".hover_yaw.lock", "hover_yaw.rrd", "hover_yaw.metrics.json"):
+        (out / obstacle).mkdir(parents=True)
+        code, err, _ = cli(capsys, SCENARIOS / "hover_yaw.yaml", "--out", out)
+        assert code == 2
+        assert err == [
+            f"error: --out: {out / obstacle}: expected a file (or nothing) there, got a "
+            "directory; remove it"
+        ]
+        (out / obstacle).rmdir()
+
+
+def test_a_dangling_or_looping_out_symlink(capsys, tmp_path, no_physics):
+    (tmp_path / "dangling").symlink_to(tmp_path / "nowhere")
+    code, err, _ = cli(capsys, SCENARIOS / "hover_yaw.yaml", "--out", tmp_path / "dangling")
+    assert code == 2
+    assert err == [f"error: --out: {tmp_path}/dangling: dangling symlink to {tmp_path}/nowhere"]
+    (tmp_path / "l1").symlink_to(tmp_path / "l2")
+    (tmp_path / "l2").symlink_to(tmp_path / "l1")
+    code, err, _ = cli(capsys, SCENARIOS / "hover_yaw.yaml", "--out", tmp_path / "l1")
+    assert (code, err) == (2, [f"error: --out: {tmp_path}/l1: symlink loop"])
 
 
 def test_a_recording_that_cannot_fit_on_disk(capsys, tmp_path, no_physics, monkeypatch):
