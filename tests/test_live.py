@@ -3,6 +3,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import signal
 import socket
 import subprocess
 import sys
@@ -35,13 +38,18 @@ class Server:
         self.port = _free_port()
         self.url = f"rerun+http://127.0.0.1:{self.port}/proxy"
         self.save = tmp / "received.rrd"
+        # The server binary itself (not the `rerun` Python wrapper, whose child would outlive a
+        # terminate()), in its own session so that stop() can end the whole group.
+        exe = live._rerun_binary()
+        assert exe is not None, "rerun-sdk ships no rerun binary"
         self.proc = subprocess.Popen(
             [
-                *(sys.executable, "-m", "rerun", "--serve-grpc", "--bind", "127.0.0.1"),
+                *(exe, "--serve-grpc", "--bind", "127.0.0.1"),
                 *("--port", str(self.port), "--save", str(self.save)),
             ],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
+            start_new_session=True,
         )
         deadline = time.monotonic() + 30
         while not live._reachable("127.0.0.1", self.port, timeout=0.2):
@@ -51,22 +59,57 @@ class Server:
             time.sleep(0.1)
 
     def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
+        # Ctrl-C first: the server then finishes writing what it received to --save; then
+        # harder signals to the whole process group (its own session), never leaving a child.
+        for sig, wait in ((signal.SIGINT, 10), (signal.SIGTERM, 5), (signal.SIGKILL, 5)):
+            if self.proc.poll() is not None:
+                break
+            os.killpg(self.proc.pid, sig)
             try:
-                self.proc.wait(10)
+                self.proc.wait(wait)
             except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(10)
+                continue
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.proc.pid, signal.SIGKILL)  # anything left in the group
         if self.proc.stderr is not None:
             self.proc.stderr.close()
 
-    def received(self) -> RrdReader:
+    def received(self, entity: str, rows: int) -> RrdReader:
+        """What the server saved, once ``entity`` has ``rows`` rows and the file has stopped
+        growing (the server writes asynchronously; waits up to 30 s); then the server stops."""
+        deadline = time.monotonic() + 30
+        size = -1
+        while True:
+            now = self.save.stat().st_size if self.save.is_file() else -1
+            if now == size and self._count(entity) >= rows:
+                break
+            if time.monotonic() > deadline or self.proc.poll() is not None:
+                break
+            size = now
+            time.sleep(0.5)
         self.stop()
-        assert self.save.is_file(), "the server saved nothing"
+        reader = self._read()
+        assert reader is not None, "the server saved no recording"
+        return reader
+
+    def _count(self, entity: str) -> int:
+        reader = self._read()
+        try:
+            return -1 if reader is None else len(_rows(reader, entity))
+        except RuntimeError:  # a frame still being written
+            return -1
+
+    def _read(self) -> RrdReader | None:
+        if not self.save.is_file():
+            return None
         with warnings.catch_warnings():  # the server's file has no footer (a stream, not a save)
             warnings.simplefilter("ignore", RerunWarning)
-            return RrdReader(self.save)
+            try:
+                reader = RrdReader(self.save)
+                reader.recordings()
+                return reader
+            except (ValueError, OSError, RuntimeError):  # nothing complete written yet
+                return None
 
 
 @pytest.fixture
@@ -132,11 +175,44 @@ def test_the_stream_reaches_the_server_and_the_file_with_one_blueprint(server, t
     )
     live.flush(rec, view)
     rec.disconnect()
-    sent, got = RrdReader(path), server.received()
+    sent, got = RrdReader(path), server.received("/a/b", 50)
     np.testing.assert_array_equal(_rows(got, "/a/b"), _rows(sent, "/a/b"))
     assert len(_rows(got, "/a/b")) == 50
     assert [s.recording_id for s in got.recordings()] == ["r1"]
     assert len(got.blueprints()) == 1 == len(sent.blueprints())
+
+
+def test_spawn_without_a_display_is_one_line_and_leaves_no_viewer(tmp_path, monkeypatch):
+    """The real viewer binary, headless: it exits at once; quadmj says so (exit 3)."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    port = _free_port()
+    started = []
+    real_start = live._start_viewer
+
+    def start(exe, p):
+        started.append(real_start(exe, p))
+        return started[-1]
+
+    monkeypatch.setattr(live, "DEFAULT_PORT", port)
+    monkeypatch.setattr(live, "_start_viewer", start)
+    try:
+        with pytest.raises(ConnectionError, match=r"^--spawn: the Rerun viewer "):
+            live.live_view(spawn=True, connect=None, connect_given=False)
+    finally:
+        for proc in started:  # never leave a viewer behind, whatever happened
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(10)
+
+
+def test_the_server_process_ends_with_the_test(tmp_path):
+    srv = Server(tmp_path)
+    pid = srv.proc.pid
+    srv.stop()
+    assert srv.proc.poll() is not None
+    with pytest.raises(ProcessLookupError):
+        os.killpg(pid, 0)  # nothing of its process group is left
 
 
 def test_a_viewer_that_goes_away_leaves_the_file_complete(server, tmp_path, capsys):
@@ -193,7 +269,7 @@ def test_connect_streams_the_run_as_the_file_has_it(server, tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RerunWarning)
         sent = RrdReader(tmp_path / "out" / "step_x.rrd")
-    got = server.received()
+    got = server.received("/truth/position", len(_rows(sent, "/truth/position")))
     a, b = _scalar_entities(sent), _scalar_entities(got)
     assert "/truth/position" in a and a.keys() == b.keys()
     for key in a:
@@ -222,16 +298,17 @@ def test_spawn_starts_a_viewer_then_streams_to_it(server, tmp_path, monkeypatch)
 
     calls = []
 
-    def fake_spawn(port, connect, executable_path):
-        calls.append((port, connect, executable_path))
+    def fake_start(exe, port):
+        calls.append((exe, port))
+        return server.proc  # "the viewer": the test's server, already listening
 
     monkeypatch.setattr(live, "DEFAULT_PORT", server.port)
-    monkeypatch.setattr(live.rr, "spawn", fake_spawn)
+    monkeypatch.setattr(live, "_start_viewer", fake_start)
     monkeypatch.setattr(live, "_reachable", _reachable_after(calls, live._reachable))
     code = cli.main(["step_x", "--set", "duration=0.2", "--spawn", "--out", str(tmp_path / "o")])
     assert code in (0, 1)
-    assert calls and calls[0][0] == server.port and calls[0][1] is False and calls[0][2]
-    got = _scalar_entities(server.received())
+    assert calls == [(live._rerun_executable(), server.port)]
+    got = _scalar_entities(server.received("/truth/position", 200))
     assert "/truth/position" in got and len(got["/truth/position"]) == 200
 
 

@@ -18,7 +18,9 @@ import os
 import re
 import shutil
 import socket
+import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,6 +33,9 @@ __all__ = ["DEFAULT_PORT", "LiveView", "grpc_url", "live_view", "open_sinks", "s
 
 DEFAULT_PORT = 9876
 """Rerun's default gRPC port (viewer and server)."""
+
+SPAWN_TIMEOUT_S = 15.0
+"""How long ``--spawn`` waits for the new viewer to listen."""
 
 CONNECT_TIMEOUT_S = 2.0
 """How long the pre-flight check waits for the viewer's port to accept a connection."""
@@ -93,16 +98,18 @@ def _reachable(host: str, port: int, timeout: float = CONNECT_TIMEOUT_S) -> bool
         return False
 
 
-def _rerun_executable() -> str | None:
-    """The viewer binary: ``rerun`` on PATH, else the one inside the rerun-sdk package."""
-    found = shutil.which("rerun")
-    if found:
-        return found
-    spec = importlib.util.find_spec("rerun_cli")  # rerun-sdk's CLI package ships the binary
+def _rerun_binary() -> str | None:
+    """The viewer/server binary that ships inside rerun-sdk (``rerun_cli/rerun``), if any."""
+    spec = importlib.util.find_spec("rerun_cli")
     if spec is None or spec.origin is None:
         return None
     exe = Path(spec.origin).parent / "rerun"
     return str(exe) if exe.is_file() and os.access(exe, os.X_OK) else None
+
+
+def _rerun_executable() -> str | None:
+    """The viewer to spawn: rerun-sdk's own binary, else ``rerun`` on PATH."""
+    return _rerun_binary() or shutil.which("rerun")
 
 
 def spawn_viewer(port: int = DEFAULT_PORT) -> LiveView:
@@ -115,11 +122,37 @@ def spawn_viewer(port: int = DEFAULT_PORT) -> LiveView:
     if exe is None:
         raise ConnectionError("--spawn: no Rerun viewer executable (rerun) found")
     view = LiveView(f"rerun+http://127.0.0.1:{port}/proxy", spawned=True)
-    if not _reachable("127.0.0.1", port, timeout=0.2):
-        rr.spawn(port=port, connect=False, executable_path=exe)  # returns once it listens
-    if not _reachable("127.0.0.1", port):
-        raise ConnectionError(f"--spawn: the Rerun viewer did not start listening on port {port}")
+    if _reachable("127.0.0.1", port, timeout=0.2):
+        return view  # a viewer (or server) already listens there: use it
+    proc = _start_viewer(exe, port)
+    deadline = time.monotonic() + SPAWN_TIMEOUT_S
+    while not _reachable("127.0.0.1", port, timeout=0.2):
+        if proc.poll() is not None:
+            raise ConnectionError(
+                f"--spawn: the Rerun viewer exited at once (status {proc.returncode}; no display?);"
+                " use --connect to a running viewer or server"
+            )
+        if time.monotonic() > deadline:
+            raise ConnectionError(
+                f"--spawn: the Rerun viewer did not listen on port {port} within "
+                f"{SPAWN_TIMEOUT_S:g} s; use --connect to a running viewer or server"
+            )
+        time.sleep(0.1)
     return view
+
+
+def _start_viewer(exe: str, port: int) -> subprocess.Popen:
+    """Starts ``rerun --port PORT`` detached: its own session, so it outlives the run (the user
+    closes it), and silent, so its log lines do not mix with quadmj's output."""
+    env = {**os.environ, "RERUN_APP_ONLY": "true"}  # as rr.spawn: no analytics prompt
+    return subprocess.Popen(
+        [exe, "--port", str(port)],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+        start_new_session=True,
+    )
 
 
 def live_view(spawn: bool, connect: str | None, connect_given: bool) -> LiveView | None:
