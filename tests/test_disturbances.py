@@ -250,19 +250,6 @@ def test_turbulence_discretisation_preserves_stationary_variance(length, dt):
     assert math.isclose(turb._phi_u**2 * sigma**2 + turb._q_u**2, sigma**2, rel_tol=1e-12)
 
 
-def test_turbulence_is_fast():
-    import time
-
-    dist = build_disturbances(
-        {"force": [TURB, {"type": "constant", "value": [0, 0, 1]}]}, DT, _rng()
-    )
-    n = 20000
-    start = time.perf_counter()
-    for k in range(n):
-        dist.sample(k * DT)
-    assert (time.perf_counter() - start) / n < 50e-6  # regression guard, not a benchmark
-
-
 def test_registry_documents_every_type():
     assert set(DISTURBANCE_TYPES) == {"constant", "step", "gust", "one_minus_cosine", "turbulence"}
     for cls in DISTURBANCE_TYPES.values():

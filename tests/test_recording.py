@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import mujoco
@@ -320,16 +319,18 @@ def test_read_errors(tmp_path):
         read_recording(junk)
 
 
-def test_write_of_40k_rows_and_40_series_is_fast(tmp_path, model):
+def test_write_of_40k_rows_and_40_series_reads_back(tmp_path, model):
+    # A realistic size (40 s at 1 kHz, 40 series): every row comes back. How fast the write is,
+    # is measured by benchmarks/perf.py (part f), not asserted here.
     n = 40_000
     episode = make_episode(n)
     rng = np.random.default_rng(1)
     for i in range(40 - len(episode.series)):
         episode.series[f"controller/extra{i}"] = rng.standard_normal((n, 3))
-    start = time.perf_counter()
     write_recording(tmp_path / "big.rrd", episode, model)
-    elapsed = time.perf_counter() - start
-    assert elapsed < 3.0, f"write took {elapsed:.2f} s"  # ~0.2-0.4 s here; generous for CI
+    back = read_recording(tmp_path / "big.rrd")
+    assert len(back) == n
+    assert np.array_equal(back["controller/extra0"], episode["controller/extra0"])
 
 
 # --- 3D scene -------------------------------------------------------------------------------------

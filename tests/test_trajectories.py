@@ -539,17 +539,3 @@ def test_error_key_can_be_prefixed_by_the_loader():
     err = info.value.under("reference")
     assert err.key == "reference.params.radius"
     assert str(err) == "reference.params.radius: expected a number > 0, got -1"
-
-
-def test_sample_is_cheap():
-    import time
-
-    cfg = CASES["waypoints_min_snap"][0]
-    traj = build_trajectory(cfg, ORIGIN)
-    sample = traj.sample
-    n = 20000
-    start = time.perf_counter()
-    for k in range(n):
-        sample(k * 3e-4)
-    per_call = (time.perf_counter() - start) / n
-    assert per_call < 50e-6  # generous: a regression guard, not a benchmark
