@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import rerun.blueprint as rrb
+from rerun.blueprint.encodings import TextLogColumn
 
 from quadmj.recording._format import TIMELINE
 from quadmj.recording.events import reference_bounds, scenario_duration, transient_window
@@ -361,7 +362,18 @@ def build_blueprint(
     if shapes:
         left = rrb.Vertical(
             spatial,
-            rrb.TextLogView(origin=f"/{MARKERS_ENTITY}", name="Markers (click to jump)"),
+            rrb.TextLogView(
+                origin=f"/{MARKERS_ENTITY}",
+                name="Markers (click to jump)",
+                # time, level and text: the entity path is always /markers
+                columns=rrb.TextLogColumns(
+                    text_log_columns=[
+                        TextLogColumn("loglevel"),
+                        TextLogColumn("body"),
+                        TextLogColumn("entitypath", visible=False),
+                    ]
+                ),
+            ),
             row_shares=[3, 1],
         )
     if active_tab is not None and not 0 <= active_tab < len(tabs):
