@@ -467,6 +467,22 @@ def _load(doc: Any, source: str, base_dir: Path, overrides: Sequence[str]) -> Sc
 # --------------------------------------------------------------------------------------------
 
 
+def _argv_text(item: str) -> str:
+    """An argument as text: under a non-UTF-8 locale Python keeps undecodable bytes of argv as
+    lone surrogates (surrogateescape); UTF-8 bytes are recovered, anything else is an error."""
+    try:
+        item.encode("utf-8")
+        return item
+    except UnicodeEncodeError:
+        pass
+    try:
+        return item.encode("utf-8", "surrogateescape").decode("utf-8")
+    except UnicodeError:
+        raise ConfigError(
+            "", f"malformed override {_show(item)}: expected UTF-8 text", OVERRIDE_SOURCE
+        ) from None
+
+
 def _apply_overrides(doc: dict[str, Any], overrides: Sequence[str]) -> list[str]:
     """Apply ``key.path=value`` overrides to ``doc`` in place; return the key paths set."""
     paths: list[str] = []
@@ -475,6 +491,7 @@ def _apply_overrides(doc: dict[str, Any], overrides: Sequence[str]) -> list[str]
             raise ConfigError(
                 "", f"malformed override {_show(item)}: expected key.path=value", OVERRIDE_SOURCE
             )
+        item = _argv_text(item)
         key, _, text = item.partition("=")
         parts = [p.strip() for p in key.split(".")]
         if not all(parts):

@@ -477,3 +477,14 @@ def test_compare_and_bench_exit_3_on_an_internal_failure(capsys, tmp_path, monke
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 3
     assert len(err) == 1 and err[0].startswith("quadmj.bench: error: internal error: RuntimeError")
+
+
+def test_set_values_from_a_non_utf8_locale():
+    """Under LC_ALL=C Python keeps argv's UTF-8 bytes as lone surrogates (surrogateescape)."""
+    from quadmj.errors import ConfigError
+    from quadmj.scenario import load_scenario
+
+    as_c_locale = "name=ünï".encode().decode("ascii", "surrogateescape")
+    assert load_scenario(SCENARIOS / "hover_yaw.yaml", [as_c_locale]).name == "ünï"
+    with pytest.raises(ConfigError, match=r"^--set: malformed override .*: expected UTF-8 text$"):
+        load_scenario(SCENARIOS / "hover_yaw.yaml", ["name=\udcff"])
