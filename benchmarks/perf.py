@@ -24,9 +24,9 @@ warm-up), on the scenario given (default ``scenarios/hover_yaw.yaml``, RK4 at 1 
      than alone (shared caches);
   h. the headline ratio, interleaved: the bare step (a) and the closed loop (g, loop only, no
      episode kept) timed alternately in this process, ``--alternations`` times (7; 3 with
-     ``--quick``); the median of the per-alternation ratios loop / bare, with its spread. On a
-     shared machine the load drifts; a ratio of two timings taken back to back drifts far less
-     than either timing.
+     ``--quick``); the median of the per-alternation ratios loop / bare, with its spread, both in
+     process CPU time. On a shared machine the load drifts; a ratio of two CPU times taken back
+     to back drifts far less than either wall time.
 
 Start-up (importing quadmj and rerun in a fresh interpreter, and compiling the scenario's model)
 is reported separately and is not part of any per-step number.
@@ -44,6 +44,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
 import json
 import os
@@ -54,6 +55,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import types
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -414,12 +416,30 @@ def closed_loop(sc, repeats: int, tmp: Path) -> tuple[dict[str, Any], Any]:
     }, result
 
 
+@contextlib.contextmanager
+def _cpu_clock() -> Any:
+    """Makes ``simulate.run`` time its loop in process CPU time (all threads) instead of wall
+    time: on a shared machine other processes then slow the numbers much less."""
+    import quadmj.simulate as simulate
+
+    real = simulate.time
+    simulate.time = types.SimpleNamespace(  # type: ignore[assignment]
+        perf_counter=time.process_time, perf_counter_ns=time.process_time_ns
+    )
+    try:
+        yield
+    finally:
+        simulate.time = real
+
+
 def interleaved(sc, model: mujoco.MjModel, alternations: int) -> dict[str, Any]:
     """(h) The bare step and the closed loop, alternately, in this process: median ratio.
 
     Each alternation times ``mj_step`` over as many steps as the scenario has (from the
     ``hover`` keyframe), then one ``simulate.run`` of the scenario without an episode or files
-    (its ``wall_s``: the loop). One warm-up alternation is not counted.
+    (its ``wall_s``: the loop, without the per-chunk sinks). Both in process CPU time
+    (``time.process_time``), which other processes on a loaded machine disturb far less than
+    wall time. One warm-up alternation is not counted.
     """
     data = mujoco.MjData(model)
     key = model.key("hover").id
@@ -430,12 +450,13 @@ def interleaved(sc, model: mujoco.MjModel, alternations: int) -> dict[str, Any]:
         mujoco.mj_resetDataKeyframe(model, data, key)
         mujoco.mj_forward(model, data)
         gc.collect()
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(n):
             step(model, data)
-        b = (time.perf_counter() - t0) / n * 1e6
+        b = (time.process_time() - t0) / n * 1e6
         gc.collect()
-        result = run(sc, progress=False, keep_episode=False)
+        with _cpu_clock():
+            result = run(sc, progress=False, keep_episode=False)
         steps = round(result.metrics["simulated_time_s"] / sc.timestep)
         lp = result.wall_s / steps * 1e6
         if k == 0:
@@ -446,6 +467,7 @@ def interleaved(sc, model: mujoco.MjModel, alternations: int) -> dict[str, Any]:
     med = statistics.median(ratio)
     return {
         "alternations": alternations,
+        "clock": "process CPU time",
         "bare_us": [round(x, 4) for x in bare],
         "loop_us": [round(x, 4) for x in loop],
         "ratios": [round(x, 4) for x in ratio],
@@ -656,7 +678,7 @@ def report(res: dict[str, Any]) -> str:
     )
     h = res["interleaved"]
     lines.append(
-        f"(h) interleaved, {h['alternations']} alternations: closed loop / bare = "
+        f"(h) interleaved, {h['alternations']} alternations, CPU time: closed loop / bare = "
         f"{h['ratio_median']:.3f} (median; min {h['ratio_min']:.3f}, max {h['ratio_max']:.3f}, "
         f"spread {h['ratio_spread_pct']:.1f} %); loop {h['loop_us_median']:.2f} us/step, "
         f"bare {h['bare_us_median']:.2f} us/step"
