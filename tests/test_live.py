@@ -319,3 +319,39 @@ def _reachable_after(calls, real):
         return bool(calls) and real(host, port, timeout)
 
     return reachable
+
+
+def test_a_failing_live_view_is_one_warning_line(tmp_path):
+    """An endpoint that accepts TCP but is no Rerun server: one warning, no Rust log lines."""
+    port = _free_port()
+    http = subprocess.Popen(
+        [sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 20
+        while not live._reachable("127.0.0.1", port, timeout=0.2):
+            assert time.monotonic() < deadline and http.poll() is None, "http.server did not start"
+            time.sleep(0.1)
+        env = {k: v for k, v in os.environ.items() if k != "RUST_LOG"}
+        proc = subprocess.run(
+            [
+                *(sys.executable, "-m", "quadmj.run", "step_x", "--set", "duration=0.2"),
+                *("--connect", f"127.0.0.1:{port}", "--out", "out"),
+            ],
+            capture_output=True,
+            text=True,
+            cwd=tmp_path,
+            env=env,
+            timeout=180,
+            check=False,
+        )
+    finally:
+        os.killpg(http.pid, signal.SIGTERM)
+        http.wait(10)
+    assert proc.returncode in (0, 1), proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("warning: live view "), proc.stderr
+    assert (tmp_path / "out" / "step_x.rrd").stat().st_size > 0  # the file is complete
