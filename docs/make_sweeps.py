@@ -341,6 +341,8 @@ def main(argv: list[str] | None = None) -> int:
             "executed": doc["meta"]["executed"],
             "jobs": args.jobs,
             "load_average_1min": os.getloadavg()[0],
+            "git_commit": (doc["meta"]["versions"].get("git_commit") or "")[:12],
+            "date": doc["meta"]["date"],
         }
         dest = DOCS / name
         if dest.exists():
@@ -388,18 +390,19 @@ def _index(meta: dict[str, Any], headline: dict[str, Any], timing: dict[str, Any
         + ", ".join(f"{k} {v}" for k, v in meta["versions"].items() if v),
         "- wall time per sweep (this machine, the jobs and 1-minute load average then):",
         "",
-        "| sweep | runs | wall [s] | jobs | load |",
-        "|---|--:|--:|--:|--:|",
+        "| sweep | runs | wall [s] | jobs | load | run at (commit) |",
+        "|---|--:|--:|--:|--:|---|",
     ]
     for name in SWEEPS:
         t = timing.get(name)
         if t:
             lines.append(
                 f"| [`{name}`]({name}/summary.md) | {t['runs']} | {t['wall_s']:.0f} | {t['jobs']} "
-                f"| {t['load_average_1min']:.1f} |"
+                f"| {t['load_average_1min']:.1f} | {t.get('date', '?')} "
+                f"({t.get('git_commit') or '?'}) |"
             )
     total = sum(timing[n]["wall_s"] for n in SWEEPS if n in timing)
-    lines += [f"| all | | {total:.0f} | | |", ""]
+    lines += [f"| all | | {total:.0f} | | | |", ""]
     roa = headline["roa"]
     lines += [
         "## Region of attraction (`sweeps/roa.yaml`)",
