@@ -333,8 +333,9 @@ class EpisodeSink:
 
 def _progress_bar(total_s: float, progress: bool | None, name: str) -> Any:
     """A tqdm bar on stderr (simulated seconds), shown at once when ``progress`` is True, after
-    about 2 s of wall time when None, never when False or when stderr is not a terminal."""
-    if progress is False or not sys.stderr.isatty():
+    about 2 s of wall time when None, never when False or when stderr is not a terminal (or is
+    closed: ``sys.stderr`` is None when the process was started with ``2>&-``)."""
+    if progress is False or sys.stderr is None or not sys.stderr.isatty():
         return None
     from tqdm import tqdm
 

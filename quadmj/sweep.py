@@ -956,7 +956,11 @@ def execute_runs(
             total=len(tasks),
             desc=desc,
             unit="run",
-            disable=(not sys.stderr.isatty()) if progress is None else not progress,
+            # no bar without a stderr (started with 2>&-: sys.stderr is None), else as asked
+            disable=(
+                sys.stderr is None
+                or ((not sys.stderr.isatty()) if progress is None else not progress)
+            ),
             file=sys.stderr,
             dynamic_ncols=True,
         )

@@ -488,3 +488,18 @@ def test_set_values_from_a_non_utf8_locale():
     assert load_scenario(SCENARIOS / "hover_yaw.yaml", [as_c_locale]).name == "ünï"
     with pytest.raises(ConfigError, match=r"^--set: malformed override .*: expected UTF-8 text$"):
         load_scenario(SCENARIOS / "hover_yaw.yaml", ["name=\udcff"])
+
+
+def test_a_closed_stderr_is_no_internal_error(tmp_path, monkeypatch):
+    # Started with 2>&- (sys.stderr is None): the run and a sweep go on without a progress bar.
+    monkeypatch.setattr(sys, "stderr", None)
+    code = run.main(["hover_yaw", "--set", "duration=0.2", "--out", str(tmp_path / "r")])
+    assert code in (0, 1)  # scored, not an internal error (3)
+    sweep_file = tmp_path / "s.yaml"
+    sweep_file.write_text(
+        "name: s\nscenarios: [hover_yaw]\nset: [duration=0.2]\n"
+        "axes:\n  plant.mass_scale: [1.0]\nseeds: 1\n"
+    )
+    from quadmj.sweep import main as sweep_main
+
+    assert sweep_main([str(sweep_file), "--out", str(tmp_path / "sw"), "--jobs", "1"]) in (0, 1)
