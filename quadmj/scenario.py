@@ -331,17 +331,28 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
     """
     path = Path(path)
     source = path.name or str(path)
+    doc = read_yaml_file(path)
+    if doc is None:
+        raise ConfigError("", "file is empty; expected a mapping of scenario keys", source)
+    return _load(doc, source, path.parent, overrides)
+
+
+def read_yaml_file(path: Path) -> Any:
+    """A YAML file (scenario or sweep) parsed by quadmj's one safe reader (:mod:`quadmj._yaml`).
+
+    Raises:
+      ConfigError: one line naming the file: not a readable regular file, too large, or not
+        YAML that the safe reader accepts.
+    """
+    source = path.name or str(path)
     try:
         text = read_regular_file(path)
     except FileProblem as problem:
         raise ConfigError("", str(problem), source) from None
     try:
-        doc = parse_yaml(text)
+        return parse_yaml(text)
     except yaml.YAMLError as err:
         raise _yaml_error(err, source) from None
-    if doc is None:
-        raise ConfigError("", "file is empty; expected a mapping of scenario keys", source)
-    return _load(doc, source, path.parent, overrides)
 
 
 def load_scenario_dict(

@@ -445,33 +445,17 @@ def sweep_from_dict(doc: Any, source: Path) -> Sweep:
     return sweep
 
 
-def _read_yaml(path: Path) -> Any:
-    """A YAML file parsed by quadmj's one safe reader; ConfigError (naming the file) otherwise."""
-    import yaml
-
-    from quadmj._yaml import FileProblem, parse_yaml, read_regular_file
-    from quadmj.scenario import _yaml_error
-
-    source = path.name or str(path)
-    try:
-        text = read_regular_file(path)
-    except FileProblem as problem:
-        raise ConfigError("", str(problem), source) from None
-    try:
-        return parse_yaml(text)
-    except yaml.YAMLError as err:
-        raise _yaml_error(err, source) from None
-
-
 def load_sweep(path: str | Path) -> Sweep:
     """Reads and validates a sweep file.
 
     Raises:
       ConfigError: one line, ``<file>: <key>: <problem>``.
     """
+    from quadmj.scenario import read_yaml_file
+
     path = Path(path)
     source = path.name or str(path)
-    doc = _read_yaml(path)
+    doc = read_yaml_file(path)
     if doc is None:
         raise ConfigError("", "file is empty; expected a mapping of sweep keys", source)
     try:
@@ -529,7 +513,9 @@ class _ScenarioFile:
 
 
 def _read_scenario(path: Path) -> _ScenarioFile:
-    doc = _read_yaml(path)
+    from quadmj.scenario import read_yaml_file
+
+    doc = read_yaml_file(path)
     if doc is None:
         raise ConfigError("", "file is empty; expected a mapping of scenario keys", path.name)
     return _ScenarioFile(path, doc, path.name)
@@ -1220,6 +1206,37 @@ def _numeric_labels(labels: Sequence[Any]) -> bool:
     return all(_is_num(v) for v in labels)
 
 
+def _band(
+    ax: Any,
+    xs: Sequence[Any],
+    mid: Sequence[Any],
+    lo: Sequence[Any],
+    hi: Sequence[Any],
+    numeric: bool,
+    label: str | None = None,
+    color: Any = None,
+) -> Any:
+    """One curve with its band: a shaded interval over a numeric axis, error bars over labels.
+
+    Returns the curve's colour (so the next panel can reuse it)."""
+    import numpy as np
+
+    (line,) = ax.plot(xs, mid, "-o" if numeric else "o", ms=4, label=label, color=color)
+    colour = line.get_color()
+    if numeric:
+        ax.fill_between(xs, lo, hi, color=colour, alpha=0.2)
+    else:
+        ax.errorbar(
+            xs,
+            mid,
+            yerr=[np.subtract(mid, lo), np.subtract(hi, mid)],
+            fmt="none",
+            ecolor=colour,
+            capsize=3,
+        )
+    return colour
+
+
 def plot_summary(
     sweep: Sweep, cells: Sequence[Mapping[str, Any]], out: Path, metric: str | None = None
 ) -> list[Path]:
@@ -1333,34 +1350,11 @@ def plot_summary(
         rate = [c["success_rate"] for c in sub]
         lo = [c["wilson95"][0] for c in sub]
         hi = [c["wilson95"][1] for c in sub]
-        style = "-o" if numeric else "o"
-        (line,) = a1.plot(xs, rate, style, ms=4, label=title(pk) or sweep.name)
-        if numeric:
-            a1.fill_between(xs, lo, hi, color=line.get_color(), alpha=0.2)
-        else:
-            a1.errorbar(
-                xs,
-                rate,
-                yerr=[np.subtract(rate, lo), np.subtract(hi, rate)],
-                fmt="none",
-                ecolor=line.get_color(),
-                capsize=3,
-            )
+        colour = _band(a1, xs, rate, lo, hi, numeric, label=title(pk) or sweep.name)
         med = [mval(c) for c in sub]
         p5 = [mval(c, "p5") for c in sub]
         p95 = [mval(c, "p95") for c in sub]
-        (_line2,) = a2.plot(xs, med, style, ms=4, color=line.get_color())
-        if numeric:
-            a2.fill_between(xs, p5, p95, color=line.get_color(), alpha=0.2)
-        else:
-            a2.errorbar(
-                xs,
-                med,
-                yerr=[np.subtract(med, p5), np.subtract(p95, med)],
-                fmt="none",
-                ecolor=line.get_color(),
-                capsize=3,
-            )
+        _band(a2, xs, med, p5, p95, numeric, color=colour)
     for a in (a1, a2):
         a.set_xlabel(axis.key)
         a.grid(True, alpha=0.3)
