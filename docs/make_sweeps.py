@@ -316,6 +316,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--resume", action="store_true", help="keep runs/sweeps/<name>/ journals")
     p.add_argument("--figures-only", action="store_true", help="redraw from runs/sweeps/ only")
     args = p.parse_args(argv)
+    # The figures and the index draw on every sweep: the ones not rerun must be there already.
+    kept = [n for n in SWEEPS if n not in (args.only or SWEEPS) or args.figures_only]
+    missing = [n for n in kept if not (RUNS / n / "results.parquet").exists()]
+    if missing:
+        print(
+            f"make_sweeps: {', '.join(str(RUNS / n / 'results.parquet') for n in missing)} "
+            "missing: run those sweeps too (leave out --only / --figures-only)",
+            file=sys.stderr,
+        )
+        return 2
     DOCS.mkdir(parents=True, exist_ok=True)
     timing_path = DOCS / "timing.json"
     timing = json.loads(timing_path.read_text()) if timing_path.exists() else {}
