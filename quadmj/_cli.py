@@ -181,6 +181,10 @@ def command(prog: str) -> Callable[[Callable[..., int]], Callable[..., int]]:
     def wrap(main: Callable[..., int]) -> Callable[..., int]:
         @functools.wraps(main)
         def wrapped(argv: Sequence[str] | None = None) -> int:
+            # Rerun's Rust logger writes its own coloured ERROR/WARN lines on stderr (a failed
+            # file write, a lost viewer) around quadmj's one line; it reads RUST_LOG once, when
+            # rerun is first imported, which the CLIs do lazily, after this. A user's RUST_LOG wins.
+            os.environ.setdefault("RUST_LOG", "off")
             try:
                 return main(argv)
             except SystemExit:

@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -290,11 +289,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse exits 2 on usage errors, 0 on --help
         return int(exc.code or 0)
-    if args.spawn or args.connect is not None:
-        # A live view that fails (viewer closed, not a Rerun server) is reported in one line by
-        # quadmj.recording.live; rerun's Rust logger would add its own lines around it. It reads
-        # RUST_LOG once, when rerun is first imported (not yet: nothing above imports it).
-        os.environ.setdefault("RUST_LOG", "off")
     from quadmj import preflight
     from quadmj.scenario import error_source, load_scenario
 

@@ -573,3 +573,21 @@ def test_blueprint_only_references_existing_entities(tmp_path, model):
     assert not any(q.startswith("/derived/filter") for q in queries)
     names = {v[0] for _, f, v in components if f == "ViewBlueprint:display_name"}
     assert not any("Lyapunov" in n or "arrier" in n for n in names)
+
+
+def test_a_failed_rerun_write_becomes_an_os_error(tmp_path, monkeypatch):
+    # rerun reports a dead file writer as a bare RuntimeError; quadmj reports it as an I/O error
+    # (exit 3, one line), ENOSPC when the file system is (nearly) full.
+    import errno
+    import shutil
+    from collections import namedtuple
+
+    from quadmj.recording.writer import _write_error
+
+    usage = namedtuple("usage", "total used free")
+    exc = RuntimeError("File-writer thread shut down prematurely")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**9, 10**9 - 4096, 4096))
+    err = _write_error(tmp_path / "a.rrd", exc)
+    assert err.errno == errno.ENOSPC and err.filename == str(tmp_path / "a.rrd")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**9, 0, 10**9))
+    assert _write_error(tmp_path / "a.rrd", exc).errno == errno.EIO

@@ -187,15 +187,31 @@ def open_sinks(rec: rr.RecordingStream, path: Path, blueprint: Any, live: LiveVi
     rec.set_sinks(rr.FileSink(str(path)), rr.GrpcSink(live.url), default_blueprint=blueprint)
 
 
-def flush(rec: rr.RecordingStream, live: LiveView | None) -> None:
+FLUSH_WINDOW_S = 10.0
+"""A file flush gives up when this long passes without the file growing (see :func:`flush`)."""
+
+
+def flush(rec: rr.RecordingStream, live: LiveView | None, path: Path | None = None) -> None:
     """Flushes ``rec``; a live viewer that went away is a warning, not a lost ``.rrd``.
 
     The file sink has received everything when the gRPC sink fails to flush (checked in
     ``tests/test_live.py``), so the run's recording is complete either way.
+
+    Rerun's own flush waits forever by default, and on a full disk its file writer can stall
+    without ever reporting: so the file is flushed in windows of :data:`FLUSH_WINDOW_S`, going on
+    while ``path`` keeps growing and raising RuntimeError once a whole window wrote nothing.
     """
     if live is None:
-        rec.flush()
-        return
+        size = -1
+        while True:
+            try:
+                rec.flush(timeout_sec=FLUSH_WINDOW_S)
+                return
+            except RuntimeError:
+                now = path.stat().st_size if path is not None and path.exists() else -1
+                if path is None or now == size:
+                    raise
+                size = now
     try:
         rec.flush(timeout_sec=10.0)
     except RuntimeError as exc:  # the gRPC sink could not deliver (viewer closed, network)

@@ -249,10 +249,13 @@ class RecordingWriter:
                 rec.log(key, series_lines(key, int(np.prod(shape)) if shape else 1), static=True)
             self.review.open(rec)
         times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(t))
-        for key in self.shapes:
-            arr = np.asarray(series[key], dtype=np.float64)
-            flat = arr.reshape(arr.shape[0], -1)
-            rec.send_columns(key, indexes=[times], columns=_scalar_columns(flat))
+        try:
+            for key in self.shapes:
+                arr = np.asarray(series[key], dtype=np.float64)
+                flat = arr.reshape(arr.shape[0], -1)
+                rec.send_columns(key, indexes=[times], columns=_scalar_columns(flat))
+        except RuntimeError as exc:
+            raise _write_error(self.path, exc) from exc
         self.review.add(rec, int(rows[0]), t, series)
         self.scene.write(rows, t, series)
         self.last_sent = int(rows[-1])
@@ -266,7 +269,10 @@ class RecordingWriter:
             self.scene.close()
             self.review.close(self.rec, meta)
             _send_properties(self.rec, meta, self.shapes)
-            flush(self.rec, self.live)
+            flush(self.rec, self.live, self.path)
+        except RuntimeError as exc:
+            self.abort()
+            raise _write_error(self.path, exc) from exc
         except BaseException:
             self.abort()
             raise
@@ -286,6 +292,20 @@ class RecordingWriter:
                 self.rec.disconnect()
             finally:
                 self.path.unlink(missing_ok=True)
+
+
+def _write_error(path: Path, exc: RuntimeError) -> OSError:
+    """The OSError behind a failed Rerun write (its file-writer thread died: rerun raises a bare
+    RuntimeError and logs the cause). A nearly full file system is reported as ENOSPC."""
+    import shutil
+
+    try:
+        free = shutil.disk_usage(path.parent).free
+    except OSError:
+        free = None
+    if free is not None and free < 1 << 20:
+        return OSError(errno.ENOSPC, f"no space left on device ({free} bytes free)", str(path))
+    return OSError(errno.EIO, f"writing the recording failed ({exc})", str(path))
 
 
 def _verify(path: Path) -> None:
