@@ -185,6 +185,20 @@ def _mean(values: np.ndarray) -> float:
     return ExactSum().add(x).value() / x.shape[0]
 
 
+def attitude_errors(series: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Per row: |wrap(true Euler - the controller's commanded attitude)| (N, 3), and
+    |wrap(true yaw - raw yaw reference)| (N,) [rad]. Without a commanded attitude the command is
+    zero roll and pitch and the raw yaw reference (the array and the online metrics share this)."""
+    eul = series["truth/euler"]
+    yd = series["reference/yaw"]
+    if "controller/attitude_commanded" in series:
+        cmd = series["controller/attitude_commanded"]
+    else:
+        zero = np.zeros(yd.shape[0])
+        cmd = np.column_stack([zero, zero, yd])
+    return np.abs(wrap_angle(eul - cmd)), np.abs(wrap_angle(eul[:, 2] - yd))
+
+
 def _settle(t: np.ndarray, err: np.ndarray, ts: float, t_end: float, band: float) -> float:
     """Time after ts until err stays <= band up to t_end (inf if it never does)."""
     idx = np.nonzero((t >= ts) & (t < t_end))[0]
@@ -288,16 +302,10 @@ def compute_metrics(
     out["position_error_rms_m_xyz"] = [_f(math.sqrt(_mean(e[:, k] ** 2))) for k in range(3)]
     out["position_error_max_m_xyz"] = [_f(x) for x in np.abs(e).max(axis=0)]
     out["position_error_final_m"] = _f(en[-1])
-    eul = ep["truth/euler"]
-    yd = ep["reference/yaw"]
-    if "controller/attitude_commanded" in ep:
-        cmd = ep["controller/attitude_commanded"]
-    else:
-        cmd = np.column_stack([np.zeros(n), np.zeros(n), yd])
-    att = np.abs(wrap_angle(eul - cmd))
+    att, yaw_ref = attitude_errors(ep.series)
     out["attitude_error_max_rad_rpy"] = [_f(x) for x in att.max(axis=0)]
     out["yaw_error_max_rad"] = _f(att[:, 2].max())
-    out["yaw_reference_error_max_rad"] = _f(np.abs(wrap_angle(eul[:, 2] - yd)).max())
+    out["yaw_reference_error_max_rad"] = _f(yaw_ref.max())
     q = ep["truth/quaternion"]
     bz = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)  # R33: cosine of the tilt
     out["tilt_max_rad"] = _f(np.arccos(np.clip(bz, -1.0, 1.0)).max())
@@ -590,19 +598,13 @@ class OnlineMetrics:
         self._fold(self._max, "en", en.max(), np.max)
         self._fold(self._max, "e_xyz", np.abs(e).max(axis=0), np.max)
         self._final = en[-1]
-        eul = series["truth/euler"]
-        yd = series["reference/yaw"]
-        if "controller/attitude_commanded" in series:
-            cmd = series["controller/attitude_commanded"]
-        else:
-            cmd = np.column_stack([np.zeros(m), np.zeros(m), yd])
-        att = np.abs(wrap_angle(eul - cmd))
+        att, yaw_ref = attitude_errors(series)
         self._fold(self._max, "att", att.max(axis=0), np.max)
-        self._fold(self._max, "yaw_ref", np.abs(wrap_angle(eul[:, 2] - yd)).max(), np.max)
+        self._fold(self._max, "yaw_ref", yaw_ref.max(), np.max)
         q = series["truth/quaternion"]
         bz = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)
         self._fold(self._max, "tilt", np.arccos(np.clip(bz, -1.0, 1.0)).max(), np.max)
-        self._yaw.feed(start, t, np.abs(wrap_angle(eul[:, 2] - yd)), yd)
+        self._yaw.feed(start, t, yaw_ref, series["reference/yaw"])  # the same error, reused
         self._pos.feed(start, t, en, series["reference/position"])
         if "controller/barrier_margin" in series:
             self._fold(self._min, "margin", series["controller/barrier_margin"].min(), np.min)
