@@ -672,23 +672,16 @@ def execute(task: Task) -> dict[str, Any]:
         if not isinstance(exc, ConfigError | InitialStateError | ModelError):
             # a bug (e.g. an exception in a controller): a result of status "error", retried
             # on resume; the sweep exits 3
-            rec.update(
-                status="error",
-                termination=None,
-                message=f"error: {type(exc).__name__}: {' '.join(str(exc).split())}",
-                metrics={},
-                violations=[],
-                wall_s=time.perf_counter() - t0,
-                startup_s=None,
-                recording=None,
-            )
-            return rec
-        reason = exc.message if isinstance(exc, ConfigError) else str(exc)
-        if isinstance(exc, ConfigError) and exc.key:
-            reason = f"{exc.key}: {reason}"
+            rec["status"] = "error"
+            message = f"error: {type(exc).__name__}: {' '.join(str(exc).split())}"
+        else:
+            reason = exc.message if isinstance(exc, ConfigError) else str(exc)
+            if isinstance(exc, ConfigError) and exc.key:
+                reason = f"{exc.key}: {reason}"
+            message = f"refused: {' '.join(reason.split())}"
         rec.update(
             termination=None,
-            message=f"refused: {' '.join(reason.split())}",
+            message=message,
             metrics={},
             violations=[],
             wall_s=time.perf_counter() - t0,
