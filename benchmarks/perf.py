@@ -22,11 +22,16 @@ warm-up), on the scenario given (default ``scenarios/hover_yaw.yaml``, RK4 at 1 
      factor. The residual "loop minus (b)-(e)" is what the loop costs beyond its parts timed
      alone: buffering, bookkeeping, termination checks, and the parts running slower together
      than alone (shared caches);
-  h. the headline ratio, interleaved: the bare step (a) and the closed loop (g, loop only, no
-     episode kept) timed alternately in this process, ``--alternations`` times (7; 3 with
-     ``--quick``); the median of the per-alternation ratios loop / bare, with its spread, both in
-     process CPU time. On a shared machine the load drifts; a ratio of two CPU times taken back
-     to back drifts far less than either wall time.
+  h. the headline ratios, interleaved: the bare step (a), the closed loop alone (g, loop only,
+     no episode kept) and the closed loop with recording (the CLI's path after its imports: the
+     ``.rrd`` streamed during the run, the metrics written, both renamed into place; the model
+     compiled once beforehand) timed one after the other in this process, ``--alternations``
+     times (7; 3 with ``--quick``); per alternation the ratios to the bare step, then their median
+     and spread, in wall time and in process CPU time of all threads. On a shared machine the
+     load drifts; a ratio of timings taken back to back drifts far less than either timing. The
+     issue-13 target is the closed loop with recording at most 5x bare in wall time (Rerun
+     encodes on background threads, which run beside the loop on a second core); the CPU ratio,
+     what a core-hour buys, is printed beside it.
 
 Start-up (importing quadmj and rerun in a fresh interpreter, and compiling the scenario's model)
 is reported separately and is not part of any per-step number.
@@ -82,6 +87,8 @@ from quadmj.types import Measurement
 
 DEFAULT_SCENARIO = REPO / "scenarios" / "hover_yaw.yaml"
 DEFAULT_OUT = REPO / "benchmarks" / "results.json"
+TARGET_RATIO = 5.0
+"""Issue 13: the closed loop with recording at most this many bare RK4 steps (wall, interleaved)."""
 QUICK_DURATION_S = 2.0
 
 
@@ -432,51 +439,82 @@ def _cpu_clock() -> Any:
         simulate.time = real
 
 
-def interleaved(sc, model: mujoco.MjModel, alternations: int) -> dict[str, Any]:
-    """(h) The bare step and the closed loop, alternately, in this process: median ratio.
+def interleaved(sc, model: mujoco.MjModel, alternations: int, tmp: Path) -> dict[str, Any]:
+    """(h) The bare step and the closed loop, alternately, in this process: median ratios.
 
-    Each alternation times ``mj_step`` over as many steps as the scenario has (from the
-    ``hover`` keyframe), then one ``simulate.run`` of the scenario without an episode or files
-    (its ``wall_s``: the loop, without the per-chunk sinks). Both in process CPU time
-    (``time.process_time``), which other processes on a loaded machine disturb far less than
-    wall time. One warm-up alternation is not counted.
+    Each alternation times, back to back:
+
+    * ``mj_step`` over as many steps as the scenario has (from the ``hover`` keyframe);
+    * the loop alone: one ``simulate.run`` without an episode or files (its ``wall_s``: the loop,
+      without the per-chunk sinks), its clock switched to process CPU time;
+    * the closed loop with recording, as ``python -m quadmj.run`` does it after its imports:
+      ``simulate.run`` with the ``.rrd`` streamed to a file during the run, the metrics JSON
+      written and both renamed into place (quadmj.outputs), everything included (the run's
+      set-up, the writer's blueprint, the read-back check) except compiling the model, which is
+      compiled once beforehand as a sweep worker does.
+
+    Every part is timed in both clocks: wall time (what a user waits for; Rerun encodes the file
+    on background threads, which run beside the loop on a second core) and process CPU time of
+    all threads (what a core-hour buys; other processes on a loaded machine disturb it far less).
+    The ratios are per alternation, then the median over the alternations, with its spread. One
+    warm-up alternation is not counted.
     """
+    from quadmj.simulate import compile_models
+
     data = mujoco.MjData(model)
     key = model.key("hover").id
     step = mujoco.mj_step
     n = round(sc.duration / sc.timestep)
-    bare, loop, ratio = [], [], []
+    models: dict[Any, Any] = {}
+    compile_models(sc, models)
+    clocks = {"wall": time.perf_counter, "cpu": time.process_time}
+    samples: dict[str, list[float]] = {
+        k: [] for k in ("bare_wall", "bare_cpu", "loop_cpu", "rec_wall", "rec_cpu")
+    }
     for k in range(1 + alternations):
         mujoco.mj_resetDataKeyframe(model, data, key)
         mujoco.mj_forward(model, data)
         gc.collect()
-        t0 = time.process_time()
+        w0, c0 = clocks["wall"](), clocks["cpu"]()
         for _ in range(n):
             step(model, data)
-        b = (time.process_time() - t0) / n * 1e6
+        bare_w, bare_c = (clocks["wall"]() - w0) / n * 1e6, (clocks["cpu"]() - c0) / n * 1e6
         gc.collect()
         with _cpu_clock():
-            result = run(sc, progress=False, keep_episode=False)
+            result = run(sc, progress=False, keep_episode=False, models=models)
         steps = round(result.metrics["simulated_time_s"] / sc.timestep)
-        lp = result.wall_s / steps * 1e6
+        loop_c = result.wall_s / steps * 1e6
+        gc.collect()
+        w0, c0 = clocks["wall"](), clocks["cpu"]()
+        with RunOutputs(tmp, sc.name) as outputs:
+            streamed = run(
+                sc, progress=False, keep_episode=False, recording=outputs.rrd_tmp, models=models
+            )
+            outputs.commit(streamed.to_json())
+        rec_w, rec_c = (clocks["wall"]() - w0) / steps * 1e6, (clocks["cpu"]() - c0) / steps * 1e6
         if k == 0:
             continue
-        bare.append(b)
-        loop.append(lp)
-        ratio.append(lp / b)
-    med = statistics.median(ratio)
+        for name, value in zip(samples, (bare_w, bare_c, loop_c, rec_w, rec_c), strict=True):
+            samples[name].append(value)
+
+    def ratio(num: str, den: str) -> dict[str, Any]:
+        r = [a / b for a, b in zip(samples[num], samples[den], strict=True)]
+        med = statistics.median(r)
+        return {
+            "median": med,
+            "min": min(r),
+            "max": max(r),
+            "spread_pct": 100.0 * (max(r) - min(r)) / med,
+            "per_alternation": [round(x, 4) for x in r],
+        }
+
     return {
         "alternations": alternations,
-        "clock": "process CPU time",
-        "bare_us": [round(x, 4) for x in bare],
-        "loop_us": [round(x, 4) for x in loop],
-        "ratios": [round(x, 4) for x in ratio],
-        "ratio_median": med,
-        "ratio_min": min(ratio),
-        "ratio_max": max(ratio),
-        "ratio_spread_pct": 100.0 * (max(ratio) - min(ratio)) / med,
-        "loop_us_median": statistics.median(loop),
-        "bare_us_median": statistics.median(bare),
+        "us": {k: [round(x, 4) for x in v] for k, v in samples.items()},
+        "us_median": {k: statistics.median(v) for k, v in samples.items()},
+        "loop_cpu": ratio("loop_cpu", "bare_cpu"),
+        "recording_wall": ratio("rec_wall", "bare_wall"),
+        "recording_cpu": ratio("rec_cpu", "bare_cpu"),
     }
 
 
@@ -564,7 +602,7 @@ def measure_all(
             "bare_mj_step_euler": bare_step(_euler_model(sc), n_micro, reps),
             "bare_mj_forward": bare_forward(model, n_micro, reps),
         }
-        inter = interleaved(sc, model, alternations or (3 if quick else 7))
+        inter = interleaved(sc, model, alternations or (3 if quick else 7), tmp)
     # What the loop spends beyond the parts (b)-(e) timed on their own: row buffering,
     # termination checks, tick bookkeeping, the loop itself, and the parts running slower in the
     # loop than alone (caches shared with MuJoCo and with each other).
@@ -598,8 +636,9 @@ def measure_all(
         "interleaved": inter,
         "startup": startup(scenario_path, 1 if quick else 3),
         "target": {
-            "closed_loop_with_files_ratio": parts["g_closed_loop_with_files"]["ratio_to_bare"],
-            "limit_ratio": 10.0,
+            "closed_loop_with_recording_ratio_wall": inter["recording_wall"]["median"],
+            "closed_loop_with_recording_ratio_cpu": inter["recording_cpu"]["median"],
+            "limit_ratio": TARGET_RATIO,
         },
         "machine": {
             "python": sys.version.split()[0],
@@ -677,17 +716,37 @@ def report(res: dict[str, Any]) -> str:
         f"build + compile {s['build_compile_s'] * 1e3:.0f} ms"
     )
     h = res["interleaved"]
+    us = h["us_median"]
+
+    def line(label: str, r: dict[str, Any], num: str, den: str) -> str:
+        return (
+            f"{label} = {r['median']:.3f} (median; min {r['min']:.3f}, max {r['max']:.3f}, "
+            f"spread {r['spread_pct']:.1f} %); {us[num]:.2f} / {us[den]:.2f} us/step"
+        )
+
     lines.append(
-        f"(h) interleaved, {h['alternations']} alternations, CPU time: closed loop / bare = "
-        f"{h['ratio_median']:.3f} (median; min {h['ratio_min']:.3f}, max {h['ratio_max']:.3f}, "
-        f"spread {h['ratio_spread_pct']:.1f} %); loop {h['loop_us_median']:.2f} us/step, "
-        f"bare {h['bare_us_median']:.2f} us/step"
+        f"(h) interleaved, {h['alternations']} alternations of bare / loop / recorded run:"
+    )
+    lines.append(line("    loop only / bare, CPU time", h["loop_cpu"], "loop_cpu", "bare_cpu"))
+    lines.append(
+        line(
+            "    closed loop with recording / bare, wall",
+            h["recording_wall"],
+            "rec_wall",
+            "bare_wall",
+        )
+    )
+    lines.append(
+        line(
+            "    closed loop with recording / bare, CPU", h["recording_cpu"], "rec_cpu", "bare_cpu"
+        )
     )
     tgt = res["target"]
     lines.append(
-        f"closed loop with files = {tgt['closed_loop_with_files_ratio']:.2f} x the bare "
-        f"{res['integrator']} step "
-        f"(target <= {tgt['limit_ratio']:g} x; informational, not asserted)"
+        f"closed loop with recording = {tgt['closed_loop_with_recording_ratio_wall']:.2f} x the "
+        f"bare {res['integrator']} step in wall time, "
+        f"{tgt['closed_loop_with_recording_ratio_cpu']:.2f} x in CPU time of all threads "
+        f"(target <= {tgt['limit_ratio']:g} x in wall time; informational, not asserted)"
     )
     return "\n".join(lines)
 

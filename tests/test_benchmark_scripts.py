@@ -32,6 +32,15 @@ def test_perf_quick_runs_and_reports_every_part(tmp_path):
     } <= set(doc["parts"])
     assert doc["termination"] == "completed"
     assert "startup" in doc and "target" in doc
+    inter = doc["interleaved"]
+    for key in ("loop_cpu", "recording_wall", "recording_cpu"):
+        r = inter[key]
+        assert len(r["per_alternation"]) == inter["alternations"]
+        assert r["min"] <= r["median"] <= r["max"] and r["median"] > 1.0
+    assert (
+        doc["target"]["closed_loop_with_recording_ratio_wall"] == inter["recording_wall"]["median"]
+    )
+    assert "closed loop with recording" in proc.stdout
 
 
 def test_memory_quick_runs(tmp_path):
