@@ -12,8 +12,11 @@ the machine hits both sides of a ratio alike; medians and the min-max spread are
 2. **CLI start-up**: ``python -m quadmj.run SCENARIO --set duration=0.001 --no-record`` (a 1 ms
    run, recording off) against a bare ``python -c "import mujoco"``, fresh interpreters
    (target <= 2.5x).
-3. **Scaling**: 2K runs with ``--jobs 2`` (the local pool: worker start-up included) against
-   ``--jobs 1`` (target >= 1.8x on 2 free cores).
+3. **Scaling**: a sweep of ``--scaling-runs`` runs (default 48 of 10 s, a small sweep: the
+   shipped ones have 169 to 800) with ``--jobs 2`` (the local pool: worker start-up included)
+   against ``--jobs 1`` (target >= 1.8x on 2 free cores). Worker start-up (~0.5 s, the imports) is
+   paid once per sweep, so fewer runs understate what a real sweep gets: with 16 runs of 10 s it
+   costs about 0.05x of the speed-up.
 4. **Throughput**: from the one-job sweep: runs per core-hour and controlled physics steps per
    second per core (each step: sensors, reference, controller at its rate, physics, bookkeeping).
 
@@ -50,8 +53,8 @@ from quadmj.scenario import load_scenario
 from quadmj.simulate import run, versions
 
 
-def _sweep_file(d: Path, scenario: Path, duration: float, runs: int) -> Path:
-    p = d / "throughput.yaml"
+def _sweep_file(d: Path, scenario: Path, duration: float, runs: int, name: str) -> Path:
+    p = d / f"{name}.yaml"
     p.write_text(
         f"name: throughput\nscenarios: [{scenario}]\nset: [duration={duration!r}]\nseeds: {runs}\n"
     )
@@ -105,6 +108,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=int, default=None, help="runs per measurement (default 8)")
     p.add_argument("--repeats", type=int, default=None, help="interleaved repeats (default 3)")
     p.add_argument(
+        "--scaling-runs", type=int, default=None, help="runs of the scaling sweep (default 48)"
+    )
+    p.add_argument(
         "--scenario",
         type=Path,
         default=REPO / "scenarios" / "noise_mocap.yaml",
@@ -116,6 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = p.parse_args(argv)
     runs = args.runs or (2 if args.quick else 8)
+    scaling_runs = args.scaling_runs or (4 if args.quick else 48)
     repeats = args.repeats or (2 if args.quick else 3)
     duration = args.duration or (1.0 if args.quick else 10.0)
     scenario = args.scenario.resolve()
@@ -126,12 +133,13 @@ def main(argv: list[str] | None = None) -> int:
         "scenario": str(scenario.relative_to(REPO) if scenario.is_relative_to(REPO) else scenario),
         "duration_s": duration,
         "runs": runs,
+        "scaling_runs": scaling_runs,
         "repeats": repeats,
         "quick": args.quick,
     }
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
-        path = _sweep_file(d, scenario, duration, runs)
+        path = _sweep_file(d, scenario, duration, runs, "overhead")
         count = [0]
 
         def sweep_once(jobs: int = 1, file: Path = path) -> float:
@@ -167,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         start = _interleave(lambda: _fresh(cli), lambda: _fresh(bare), max(repeats, 5))
         doc["cli_startup"] = {**start, "target_ratio": 2.5}
 
-        path2 = _sweep_file(d / "", scenario, duration, 2 * runs)
+        path2 = _sweep_file(d, scenario, duration, scaling_runs, "scaling")
         scale = _interleave(
             lambda: sweep_once(1, path2), lambda: sweep_once(2, path2), max(2, repeats - 1)
         )
@@ -192,8 +200,9 @@ def main(argv: list[str] | None = None) -> int:
         f"-{c['ratio_max']:.2f}; target <= 2.5x)"
     )
     print(
-        f"2 jobs vs 1: {s['speedup_median']:.2f}x (spread {s['ratio_min']:.2f}-"
-        f"{s['ratio_max']:.2f}; target >= 1.8x; load average {s['load_average'][0]:.1f})"
+        f"2 jobs vs 1 ({scaling_runs} runs): {s['speedup_median']:.2f}x "
+        f"(spread {s['ratio_min']:.2f}-{s['ratio_max']:.2f}; target >= 1.8x; "
+        f"load average {s['load_average'][0]:.1f})"
     )
     print(
         f"throughput, one core: {t['per_run_s']:.3f} s per run, "
