@@ -37,8 +37,14 @@ from quadmj import _checks as checks
 from quadmj.allocation import allocate
 from quadmj.controllers.base import Controller, VehicleParams
 from quadmj.errors import InitialStateError
-from quadmj.rotations import euler_from_quat, log_cosh, second_order_zoh, wrap_angle
+from quadmj.rotations import TWO_PI, euler_from_quat, log_cosh, second_order_zoh, wrap_angle
 from quadmj.types import Measurement, Reference
+
+_PI = math.pi
+_TWO_PI = TWO_PI
+_LN2 = math.log(2.0)  # as quadmj.rotations.log_cosh
+_exp = math.exp
+_log1p = math.log1p
 
 _SIGNALS = (
     ("v", 3),  # filter output v (4.1), a scaled, lagged velocity error [m/s]
@@ -119,6 +125,10 @@ class HierarchicalBLF(Controller):
         self._tan_tilt = math.tan(g["tilt_max"])
         self._cf_zoh = second_order_zoh(g["w_cf"], g["z_cf"], h)
         self._psi_zoh = second_order_zoh(g["w_psi"], g["z_psi"], h)
+        # the same, flat (Phi11, Phi12, Phi21, Phi22, Gam1, Gam2), as Python floats: the same
+        # float64 values, but numpy scalars would make every tick's filter arithmetic 10x slower
+        self._cf_flat = tuple(float(c) for c in (*self._cf_zoh[0], *self._cf_zoh[1]))
+        self._psi_flat = tuple(float(c) for c in (*self._psi_zoh[0], *self._psi_zoh[1]))
         self._a_alpha = math.exp(-g["w_a"] * h)
         self._a_dirty = math.exp(-g["w_dd"] * h)
         # The gains and vehicle numbers the tick uses, resolved once (self.gains is read here only;
@@ -258,45 +268,118 @@ class HierarchicalBLF(Controller):
                 )
 
     def update(self, meas: Measurement, ref: Reference) -> tuple[float, float, float, float]:
-        """One tick of CONTROL_SPEC section 7."""
+        """One tick of CONTROL_SPEC section 7.
+
+        The helpers (:meth:`_commanded`, :meth:`_U`, :meth:`_desired_attitude`, :meth:`_alpha`,
+        ``euler_from_quat``, ``wrap_angle``, ``log_cosh``, ``allocate``'s unsaturated case) are
+        written out here with their exact floating-point expressions: this runs every tick, and
+        the calls, tuples and attribute loads cost more than the arithmetic. :meth:`reset` and
+        the tests use the helpers themselves.
+        """
         th = math.tanh
         sqrt = math.sqrt
-        # 1-2. errors and filter output
-        p = meas.position
-        pd = ref.position
-        e = (p[0] - pd[0], p[1] - pd[1], p[2] - pd[2])
-        B = self._B
+        cos = math.cos
+        sin = math.sin
+        _, p, _, _ = meas
+        pd, _, acc_d, _, yaw_d, yaw_rate_d = ref
+        # 1-2. errors and filter output (4.1)
+        ex, ey, ez = p[0] - pd[0], p[1] - pd[1], p[2] - pd[2]
+        B0, B1, B2 = self._B
         qf = self._qf
-        v = (qf[0] + B[0] * e[0], qf[1] + B[1] * e[1], qf[2] + B[2] * e[2])
-        # 3-5. virtual control, guard, thrust, desired attitude
-        self._psi_raw, self._psi_raw_rate = ref.yaw, ref.yaw_rate
-        ang_c, rate_c = self._commanded()
-        ux, uy, uz, pot, guard = self._U(e, v, ref.acceleration)
-        thrust = self._m * sqrt(ux * ux + uy * uy + uz * uz)
-        phi_d, theta_d = self._desired_attitude(ux, uy, uz, ang_c[2])
-        self._phi_d, self._theta_d = phi_d, theta_d
-        if self._dirty:
-            ang_c, rate_c = self._commanded()
-        phi_c, theta_c, psi_c = ang_c
-        # 6. attitude errors, virtual rates, alpha_dot
-        phi, theta, psi = euler_from_quat(self.attitude)
-        om = self.rate
+        vx, vy, vz = qf[0] + B0 * ex, qf[1] + B1 * ey, qf[2] + B2 * ez
+        # the commanded yaw and its rate (5.2), as _commanded()
+        if self._yaw_filter:
+            psi_c, psi_c_dot = self._psi_c
+        else:
+            psi_c, psi_c_dot = yaw_d, yaw_rate_d
+        # 3. virtual control (4.2 / 4.5) and its potential, as _U()
+        kp0, kp1, kp2 = self._kp
+        kd0, kd1, kd2 = self._kd
+        kd_b = self._kd_B
+        if self._xy_levels:
+            lp, ld = self._Lp, self._Ld
+            pe, pv = self._pot_e, self._pot_v
+            ux = -lp * th(kp0 * ex / lp) - ld * th(kd0 * vx / ld) + acc_d[0]
+            uy = -lp * th(kp1 * ey / lp) - ld * th(kd1 * vy / ld) + acc_d[1]
+            pot_x = pe[0] * log_cosh(kp0 * ex / lp) + pv[0] * log_cosh(kd0 * vx / ld)
+            pot_y = pe[1] * log_cosh(kp1 * ey / lp) + pv[1] * log_cosh(kd1 * vy / ld)
+        else:
+            ux = -kp0 * th(ex) - kd0 * th(vx) + acc_d[0]
+            uy = -kp1 * th(ey) - kd1 * th(vy) + acc_d[1]
+            # log_cosh(x) = |x| + ln(1 + e^(-2|x|)) - ln 2, written out
+            a1, a2, a3, a4 = abs(ex), abs(vx), abs(ey), abs(vy)
+            pot_x = kp0 * (a1 + _log1p(_exp(-2.0 * a1)) - _LN2) + kd_b[0] * (
+                a2 + _log1p(_exp(-2.0 * a2)) - _LN2
+            )
+            pot_y = kp1 * (a3 + _log1p(_exp(-2.0 * a3)) - _LN2) + kd_b[1] * (
+                a4 + _log1p(_exp(-2.0 * a4)) - _LN2
+            )
+        uz = -kp2 * th(ez) - kd2 * th(vz) + acc_d[2] + self._g
+        a1, a2 = abs(ez), abs(vz)
+        pot_z = kp2 * (a1 + _log1p(_exp(-2.0 * a1)) - _LN2) + kd_b[2] * (
+            a2 + _log1p(_exp(-2.0 * a2)) - _LN2
+        )
+        pot = pot_x + pot_y + pot_z
+        # 4. the guard (4.2): U_z floor, then the tilt limit on the horizontal part
+        guard = False
+        if self._guard:
+            uz_min = self._uz_min
+            if uz < uz_min:
+                uz = uz_min
+                guard = True
+            hxy = math.hypot(ux, uy)
+            hmax = uz * self._tan_tilt
+            if hxy > hmax:
+                s = hmax / hxy
+                ux *= s
+                uy *= s
+                guard = True
+        # 5. thrust T = m_hat |U| and desired attitude (4.3), as _desired_attitude()
+        n = sqrt(ux * ux + uy * uy + uz * uz)
+        thrust = self._m * n
+        cp, sp = cos(psi_c), sin(psi_c)
+        arg = (ux * sp - uy * cp) / n
+        arg = -1.0 if arg < -1.0 else (1.0 if arg > 1.0 else arg)
+        phi_d, theta_d = math.asin(arg), math.atan2(ux * cp + uy * sp, uz)
+        # the commanded roll/pitch and their rates (5.2), as _commanded()
+        if self._cf2:
+            x = self._phi_c
+            phi_c, phi_c_dot = x[0], x[1]
+            x = self._theta_c
+            theta_c, theta_c_dot = x[0], x[1]
+        else:
+            self._phi_d, self._theta_d = phi_d, theta_d
+            w = self._w_dd
+            dx = self._dx
+            phi_c, theta_c = phi_d, theta_d
+            phi_c_dot, theta_c_dot = w * (phi_d - dx[0]), w * (theta_d - dx[1])
+        # 6. attitude (euler_from_quat of the estimate), errors, virtual rates alpha (5.5)
+        qw, qx, qy, qz = self.attitude
+        r31 = 2.0 * (qx * qz - qw * qy)
+        r31 = -1.0 if r31 < -1.0 else (1.0 if r31 > 1.0 else r31)
+        phi = math.atan2(2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
+        theta = -math.asin(r31)
+        psi = math.atan2(2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qy * qy + qz * qz))
+        pr, qr, rr = self.rate
         e_phi = phi - phi_c
         e_theta = theta - theta_c
-        e_psi = wrap_angle(psi - psi_c)
-        a_p, a_q, a_r = self._alpha((phi, theta, psi), om, (e_phi, e_theta, e_psi), rate_c)
+        e_psi = (psi - psi_c + _PI) % _TWO_PI - _PI  # wrap_angle
+        cf, sf = cos(phi), sin(phi)
+        ct, tt = cos(theta), math.tan(theta)
+        a_p = phi_c_dot - self._k_phi * e_phi - sf * tt * qr - cf * tt * rr
+        a_q = -self._k_theta * cf * e_theta + (sf / cf) * rr + theta_c_dot / cf
+        a_r = (ct / cf) * (psi_c_dot - (sf / ct) * qr - self._k_psi * e_psi)
+        # alpha_dot by the dirty derivative of alpha (5.5)
         wa = self._w_a
-        xa = self._x_a
-        ad_p, ad_q, ad_r = wa * (a_p - xa[0]), wa * (a_q - xa[1]), wa * (a_r - xa[2])
+        xa0, xa1, xa2 = self._x_a
+        ad_p, ad_q, ad_r = wa * (a_p - xa0), wa * (a_q - xa1), wa * (a_r - xa2)
         # 7. BLF coupling, torque (5.6), allocation (6)
         kbp2, kbt2 = self._kbp2, self._kbt2
-        cf, ct = math.cos(phi), math.cos(theta)
         dp, dt_ = kbp2 - e_phi * e_phi, kbt2 - e_theta * e_theta
         self._crossed = dp <= 0.0 or dt_ <= 0.0
         ix, iy, iz = self._I
-        pr, qr, rr = om
         oe_p, oe_q, oe_r = pr - a_p, qr - a_q, rr - a_r
-        ke = self._K_e
+        ke0, ke1, ke2 = self._K_e
         # Omega x (I Omega)
         gx = qr * iz * rr - rr * iy * qr
         gy = rr * ix * pr - pr * iz * rr
@@ -314,20 +397,39 @@ class HierarchicalBLF(Controller):
             gx += hr * qr
             gy -= hr * pr
         # beta = (e_phi / dp, cf e_theta / dt, (cf / ct) e_psi)
-        tx = gx + ix * ad_p - ke[0] * oe_p - e_phi / dp
-        ty = gy + iy * ad_q - ke[1] * oe_q - cf * e_theta / dt_
-        tz = gz + iz * ad_r - ke[2] * oe_r - (cf / ct) * e_psi
-        forces, raw, sat = allocate(thrust, tx, ty, tz, *self._alloc)
+        tx = gx + ix * ad_p - ke0 * oe_p - e_phi / dp
+        ty = gy + iy * ad_q - ke1 * oe_q - cf * e_theta / dt_
+        tz = gz + iz * ad_r - ke2 * oe_r - (cf / ct) * e_psi
+        # allocation: M^-1 (T, tau) (6.1), as allocate(); the priority (6.2) when it saturates
+        arm, kappa, f_min, f_max = self._alloc
+        a = 0.25 * thrust
+        fx = tx / (2.0 * arm)
+        fy = ty / (2.0 * arm)
+        fz = tz / (4.0 * kappa)
+        r1, r2, r3, r4 = a - fx + fz, a + fy - fz, a + fx + fz, a - fy - fz
+        if (
+            r1 >= f_min
+            and r2 >= f_min
+            and r3 >= f_min
+            and r4 >= f_min
+            and r1 <= f_max
+            and r2 <= f_max
+            and r3 <= f_max
+            and r4 <= f_max
+        ):
+            forces = (r1, r2, r3, r4)
+            sat = 0.0
+        else:  # (or a NaN): allocate decides, with its own min/max
+            forces, _, saturated = allocate(thrust, tx, ty, tz, arm, kappa, f_min, f_max)
+            sat = float(saturated)
         self._prev_forces = forces
-        # signals of this tick (before the state update)
+        # signals of this tick (before the state update); V_att (5.7)
         v_att = (
             0.5 * e_psi * e_psi
             + 0.5 * math.log(kbp2 / dp if dp > 0 else math.inf)
             + (0.5 * math.log(kbt2 / dt_ if dt_ > 0 else math.inf))
             + 0.5 * (ix * oe_p * oe_p + iy * oe_q * oe_q + iz * oe_r * oe_r)
         )
-        vx, vy, vz = v
-        r1, r2, r3, r4 = raw
         self._signals = (
             vx,
             vy,
@@ -337,7 +439,7 @@ class HierarchicalBLF(Controller):
             uz,
             phi_d,
             theta_d,
-            ref.yaw,
+            yaw_d,
             phi_c,
             theta_c,
             psi_c,
@@ -362,37 +464,37 @@ class HierarchicalBLF(Controller):
             r2,
             r3,
             r4,
-            float(sat),
-            float(guard),
+            sat,
+            1.0 if guard else 0.0,
         )
         # 8. state update with the inputs held over [t_k, t_k + h)
-        hA = self._hA
-        qf[0] -= hA[0] * th(vx)
-        qf[1] -= hA[1] * th(vy)
-        qf[2] -= hA[2] * th(vz)
-        (p11, p12, p21, p22), (g1, g2) = self._cf_zoh
+        hA0, hA1, hA2 = self._hA
+        qf[0] -= hA0 * th(vx)
+        qf[1] -= hA1 * th(vy)
+        qf[2] -= hA2 * th(vz)
+        p11, p12, p21, p22, g1, g2 = self._cf_flat
         x = self._phi_c
-        x[0], x[1] = p11 * x[0] + p12 * x[1] + g1 * phi_d, p21 * x[0] + p22 * x[1] + g2 * phi_d
+        x0 = x[0]
+        x[0], x[1] = p11 * x0 + p12 * x[1] + g1 * phi_d, p21 * x0 + p22 * x[1] + g2 * phi_d
         x = self._theta_c
-        x[0], x[1] = (
-            p11 * x[0] + p12 * x[1] + g1 * theta_d,
-            p21 * x[0] + p22 * x[1] + g2 * theta_d,
-        )
-        (p11, p12, p21, p22), (g1, g2) = self._psi_zoh
+        x0 = x[0]
+        x[0], x[1] = p11 * x0 + p12 * x[1] + g1 * theta_d, p21 * x0 + p22 * x[1] + g2 * theta_d
+        p11, p12, p21, p22, g1, g2 = self._psi_flat
         x = self._psi_c
+        x0 = x[0]
         # Filter the yaw reference on the branch nearest the filter state, so that a heading that
         # wraps from +pi to -pi is a small step, not a full turn (not in the spec, needed).
-        yd = x[0] + wrap_angle(ref.yaw - x[0])
-        x[0], x[1] = p11 * x[0] + p12 * x[1] + g1 * yd, p21 * x[0] + p22 * x[1] + g2 * yd
+        yd = x0 + ((yaw_d - x0 + _PI) % _TWO_PI - _PI)  # wrap_angle
+        x[0], x[1] = p11 * x0 + p12 * x[1] + g1 * yd, p21 * x0 + p22 * x[1] + g2 * yd
         if self._dirty:  # the dirty derivative's state (5.2), read only in that mode
             ad_ = self._a_dirty
             dx = self._dx
             dx[0], dx[1] = ad_ * dx[0] + (1 - ad_) * phi_d, ad_ * dx[1] + (1 - ad_) * theta_d
         aa = self._a_alpha
         self._x_a = (
-            aa * xa[0] + (1 - aa) * a_p,
-            aa * xa[1] + (1 - aa) * a_q,
-            aa * xa[2] + (1 - aa) * a_r,
+            aa * xa0 + (1 - aa) * a_p,
+            aa * xa1 + (1 - aa) * a_q,
+            aa * xa2 + (1 - aa) * a_r,
         )
         return forces
 
