@@ -1462,7 +1462,12 @@ def build_parser() -> argparse.ArgumentParser:
             "summary (Markdown, JSON) and plots. A killed sweep resumes when rerun."
         ),
     )
-    p.add_argument("file", type=Path, help="the sweep YAML file (see docs/sweeps.md)")
+    p.add_argument(
+        "file",
+        type=Path,
+        help="the sweep YAML file (see docs/sweeps.md), or the name of a sweep bundled with "
+        "quadmj (e.g. smoke; an unknown name lists them)",
+    )
     p.add_argument(
         "--out",
         type=Path,
@@ -1527,7 +1532,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.jobs < 1:
             raise ConfigError("--jobs", f"expected a positive integer, got {args.jobs}")
-        sweep = load_sweep(args.file)
+        from quadmj.resources import resolve_sweep_target
+
+        sweep = load_sweep(resolve_sweep_target(args.file))  # a path, else a bundled sweep
         if not args.dry_run:
             from quadmj.preflight import check_output_dir
 

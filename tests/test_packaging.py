@@ -1,5 +1,5 @@
-"""Packaging: the shipped data (model, scenarios) found through importlib.resources, the package
-list of pyproject.toml, bundled-scenario lookup on the command line, --version and flag help."""
+"""Packaging: the shipped data (model, scenarios, sweeps) found through importlib.resources, the
+package list of pyproject.toml, bundled-name lookup on the command line, --version and flag help."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ def test_the_package_list_covers_every_package_and_the_data_folders():
         for p in (REPO / "quadmj").rglob("__init__.py")
         if "__pycache__" not in p.parts
     }
-    mapped = {"quadmj.assets": "assets", "quadmj.scenarios": "scenarios"}
+    mapped = {"quadmj.assets": "assets", "quadmj.scenarios": "scenarios", "quadmj.sweeps": "sweeps"}
     assert set(st["packages"]) == found | set(mapped)
     assert st["package-dir"] == mapped
     assert "py.typed" in st["package-data"]["quadmj"]
@@ -71,6 +71,43 @@ def test_scenario_targets_resolve_path_first_then_bundled_name(tmp_path, monkeyp
     assert "\n" not in msg and all(name in msg for name in bundled)
     with pytest.raises(ConfigError, match=r"^sub/hover_yaw: file not found$"):
         resources.resolve_scenario_target("sub/hover_yaw")  # a path is never a bundled name
+
+
+def test_bundled_sweeps_are_the_top_level_folder_and_their_scenarios_resolve(tmp_path, monkeypatch):
+    """The sweeps ship beside the scenarios, so their ../scenarios/NAME.yaml paths hold in a
+    checkout and in an installed wheel alike; a bare name finds a bundled sweep from anywhere."""
+    from quadmj.sweep import load_sweep
+
+    bundled = resources.bundled_sweeps()
+    assert list(bundled) == sorted(p.stem for p in (REPO / "sweeps").glob("*.yaml"))
+    assert resources.sweep_dir().parent == resources.scenario_dir().parent
+    monkeypatch.chdir(tmp_path)
+    for name, path in bundled.items():
+        assert path.read_bytes() == (REPO / "sweeps" / path.name).read_bytes()
+        assert resources.resolve_sweep_target(name) == path
+        sweep = load_sweep(resources.resolve_sweep_target(f"{name}.yaml"))
+        assert all(p.parent == resources.scenario_dir() for p in sweep.scenarios), name
+    (tmp_path / "smoke.yaml").write_text("name: mine\n")
+    assert resources.resolve_sweep_target("smoke.yaml") == Path("smoke.yaml")  # a path wins
+    with pytest.raises(ConfigError) as info:
+        resources.resolve_sweep_target("smok")
+    msg = str(info.value)
+    assert msg.startswith("smok: file not found, and no bundled sweep of that name (bundled: ")
+    assert "\n" not in msg and all(name in msg for name in bundled)
+    with pytest.raises(ConfigError, match=r"^scenarios: file not found"):
+        resources.resolve_sweep_target("scenarios")  # no folder form for sweeps
+
+
+def test_the_sweep_cli_runs_a_bundled_sweep_by_name_from_anywhere(tmp_path):
+    proc = _cli("quadmj.sweep", "smoke", "--dry-run", "--out", "out", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("smoke: 1 scenario(s) x 4 point(s) x 2 seed(s) = 8 runs")
+    bad = _cli("quadmj.sweep", "no_such_sweep", "--out", "out", cwd=tmp_path)
+    assert bad.returncode == 2 and not (tmp_path / "out").exists()
+    lines = bad.stderr.strip().splitlines()
+    assert (
+        len(lines) == 1 and "no bundled sweep of that name (bundled: gusts_noise, roa" in lines[0]
+    )
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
