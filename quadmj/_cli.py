@@ -27,11 +27,13 @@ from __future__ import annotations
 import argparse
 import functools
 import os
+import signal
 import sys
+import threading
 import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from quadmj.errors import ConfigError, InitialStateError
 
@@ -185,6 +187,7 @@ def command(prog: str) -> Callable[[Callable[..., int]], Callable[..., int]]:
             # file write, a lost viewer) around quadmj's one line; it reads RUST_LOG once, when
             # rerun is first imported, which the CLIs do lazily, after this. A user's RUST_LOG wins.
             os.environ.setdefault("RUST_LOG", "off")
+            previous = _terminate_with_a_line()
             try:
                 return main(argv)
             except SystemExit:
@@ -194,10 +197,32 @@ def command(prog: str) -> Callable[[Callable[..., int]], Callable[..., int]]:
                 return EXIT_INTERNAL
             except BaseException as exc:
                 return report(exc, prog, debug=debug_requested(argv))
+            finally:
+                if previous is not None:
+                    signal.signal(signal.SIGTERM, previous)
 
         return wrapped
 
     return wrap
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    from quadmj.errors import Interrupted
+
+    raise Interrupted(signum)
+
+
+def _terminate_with_a_line() -> Any:
+    """Makes SIGTERM raise :class:`~quadmj.errors.Interrupted` (one line, exit 143) from the very
+    start of a command, where Python's default would end the process without a word: the
+    commands' own handlers (the run loop's stop request, the sweep's) are installed only after
+    their imports (~0.8 s). Only where the default disposition is still in place and only in the
+    main thread; returns the previous handler to restore (None: nothing installed)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    if signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:  # a caller's own handler wins
+        return None
+    return signal.signal(signal.SIGTERM, _raise_terminated)
 
 
 def _silence_stdout() -> None:

@@ -503,3 +503,41 @@ def test_a_closed_stderr_is_no_internal_error(tmp_path, monkeypatch):
     from quadmj.sweep import main as sweep_main
 
     assert sweep_main([str(sweep_file), "--out", str(tmp_path / "sw"), "--jobs", "1"]) in (0, 1)
+
+
+def test_sigterm_before_any_run_handler_is_one_line_and_143(capsys):
+    """From the start of a command (its imports take ~0.8 s before the run loop's handlers are
+    installed) SIGTERM ends it with one line and 143, not silently; the disposition is restored."""
+    import signal
+    import time
+
+    reached: list[str] = []
+
+    @_cli.command("quadmj-test")
+    def main(argv=None) -> int:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler raises here, at once
+        reached.append("after the sleep")
+        return 0
+
+    previous = signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        t0 = time.monotonic()
+        assert main([]) == 143
+        assert time.monotonic() - t0 < 4 and not reached
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == ["quadmj-test: interrupted by SIGTERM"]
+        # a handler already in place (an embedding application's) is left alone
+        seen: list[int] = []
+        signal.signal(signal.SIGTERM, lambda s, f: seen.append(s))
+
+        @_cli.command("quadmj-test")
+        def polite(argv=None) -> int:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.05)
+            return 0
+
+        assert polite([]) == 0 and seen == [signal.SIGTERM]
+    finally:
+        signal.signal(signal.SIGTERM, previous)
