@@ -591,3 +591,51 @@ def test_a_failed_rerun_write_becomes_an_os_error(tmp_path, monkeypatch):
     assert err.errno == errno.ENOSPC and err.filename == str(tmp_path / "a.rrd")
     monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**9, 0, 10**9))
     assert _write_error(tmp_path / "a.rrd", exc).errno == errno.EIO
+
+
+@pytest.mark.parametrize("rows, width", [(1, 1), (1, 4), (7, 3), (4096, 2), (13, 1)])
+def test_scalar_column_is_the_array_rerun_builds(rows, width):
+    # The writer builds the Scalars column itself (zero-copy values, cached offsets); it must be
+    # the very array rr.Scalars.columns(...).partition(...) gives: type, offsets, bits, no nulls.
+    import rerun as rr
+
+    from quadmj.recording._format import scalar_column
+
+    rng = np.random.default_rng(rows * 10 + width)
+    buffer = rng.standard_normal((rows, width + 5))
+    values = buffer[:, 2 : 2 + width]  # a column slice of a row buffer: not contiguous
+    values[0, 0] = np.nan
+    if rows > 2:
+        values[rows // 2, width - 1] = np.inf
+        values[rows - 1, 0] = -0.0
+    column = scalar_column(values)
+    (reference,) = rr.Scalars.columns(scalars=values.reshape(-1)).partition(np.full(rows, width))
+    ours, theirs = column.as_arrow_array(), reference.as_arrow_array()
+    assert column.component_descriptor() == reference.component_descriptor()
+    assert ours.type == theirs.type and len(ours) == len(theirs) == rows
+    assert ours.offsets.equals(theirs.offsets)
+    assert ours.null_count == theirs.null_count == 0
+    assert ours.values.null_count == theirs.values.null_count == 0
+    bits = ours.values.to_numpy().view(np.uint64)
+    np.testing.assert_array_equal(bits, theirs.values.to_numpy().view(np.uint64))
+    np.testing.assert_array_equal(bits, np.ascontiguousarray(values).reshape(-1).view(np.uint64))
+
+
+def test_partial_and_nan_chunks_round_trip_bit_exact(tmp_path):
+    # Chunks of 1 row, a partial last chunk and non-finite values through the streaming writer.
+    from quadmj.recording.writer import RecordingWriter
+
+    n = 10
+    t = np.arange(n) * 1e-3
+    rng = np.random.default_rng(3)
+    series = {"a/vec": rng.standard_normal((n, 3)), "a/scalar": rng.standard_normal(n)}
+    series["a/vec"][4] = [np.nan, np.inf, -np.inf]
+    series["a/scalar"][7] = np.nan
+    path = tmp_path / "chunks.rrd"
+    writer = RecordingWriter(path, "chunks", {"seed": 1}, {"a/vec": (3,), "a/scalar": ()})
+    for start, stop in [(0, 1), (1, 2), (2, 9), (9, 10)]:
+        writer.write(start, t[start:stop], {k: v[start:stop] for k, v in series.items()})
+    writer.close({"seed": 1})
+    back = read_recording(path)
+    for key, value in series.items():
+        np.testing.assert_array_equal(back.series[key].view(np.uint64), value.view(np.uint64))

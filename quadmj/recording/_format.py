@@ -3,6 +3,7 @@ vehicle drawing: entity and property names, the timeline, and small encoding hel
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import uuid
@@ -11,6 +12,7 @@ from typing import Any, TypeGuard
 
 import numpy as np
 import pyarrow as pa
+import rerun as rr
 
 APPLICATION_ID = "quadmj"
 """Rerun application id of every quadmj recording (the viewer groups recordings by it)."""
@@ -32,6 +34,40 @@ _NAMESPACE = uuid.UUID("6c1f3b0e-2a51-4c5e-9d43-7b0d6f1a9e21")
 def _nanoseconds(t: np.ndarray) -> np.ndarray:
     # rr.TimeColumn truncates float seconds (t * 1e9 -> int); round to the nearest ns instead.
     return np.rint(t * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
+@functools.cache
+def _scalars_descriptor() -> rr.ComponentDescriptor:
+    """The descriptor of ``rr.Scalars``' one component, as ``rr.Scalars.columns`` gives it."""
+    (column,) = rr.Scalars.columns(scalars=np.zeros(1))
+    return column.component_descriptor()
+
+
+@functools.lru_cache(maxsize=64)
+def _list_offsets(rows: int, width: int) -> np.ndarray:
+    offsets = np.arange(0, (rows + 1) * width, width, dtype=np.int32)
+    offsets.flags.writeable = False
+    return offsets
+
+
+def scalar_column(values: np.ndarray) -> rr.ComponentColumn:
+    """The ``Scalars:scalars`` column of ``values`` (rows, width): one row of ``width`` scalars
+    per row, the same Arrow array as ``rr.Scalars.columns(scalars=values.reshape(-1))
+    .partition([width] * rows)``.
+
+    Built directly (a zero-copy float64 array of the values, cached int32 offsets and the cached
+    descriptor): rerun's generic path converts and validates the values in Python on every call,
+    which cost more than sending them (2-3 us per physics step over a run's ~50 entities).
+    ``values`` is copied only when it is not C-contiguous float64 (a column slice of the run's
+    row buffer is not).
+    """
+    rows, width = values.shape
+    flat = pa.array(np.ascontiguousarray(values, dtype=np.float64).reshape(-1), type=pa.float64())
+    return rr.ComponentColumn(
+        _scalars_descriptor(),
+        rr.components.ScalarBatch(flat),
+        offsets=_list_offsets(rows, width),
+    )
 
 
 def _barrier_bounds(meta: Mapping[str, Any]) -> dict[str, float]:

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from quadmj.recording._format import TIMELINE, _nanoseconds, _rotor_speed_limits
+from quadmj.recording._format import TIMELINE, _nanoseconds, _rotor_speed_limits, scalar_column
 from quadmj.recording.events import Event, scenario_events
 from quadmj.recording.style import (
     ACTUAL_COLOR,
@@ -114,13 +114,6 @@ def derived_shapes(
 def _hover_force(meta: Mapping[str, Any]) -> float | None:
     f = meta.get("hover_force_n")
     return float(f) if isinstance(f, int | float) and math.isfinite(f) and f > 0 else None
-
-
-def _columns(flat: np.ndarray) -> Any:
-    n, k = flat.shape
-    return rr.Scalars.columns(scalars=np.ascontiguousarray(flat).reshape(-1)).partition(
-        np.full(n, k, dtype=np.int64)
-    )
 
 
 class ReviewWriter:
@@ -233,7 +226,7 @@ class ReviewWriter:
         times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(t))
         derived = self.derived_arrays(series)
         for entity, values in derived.items():
-            rec.send_columns(entity, indexes=[times], columns=_columns(values))
+            rec.send_columns(entity, indexes=[times], columns=[scalar_column(values)])
         self._track(t, series)
         self._keep_sample(t, series, derived)
 
@@ -421,7 +414,7 @@ class ReviewWriter:
         if "derived/rotor_speed_limits" in self.derived and limits is not None:
             values = np.tile(np.array(limits, dtype=np.float64), (ends.size, 1))
             rec.send_columns(
-                "derived/rotor_speed_limits", indexes=[times], columns=_columns(values)
+                "derived/rotor_speed_limits", indexes=[times], columns=[scalar_column(values)]
             )
         events = self.events(meta)
         if events:

@@ -29,6 +29,7 @@ from quadmj.recording._format import (
     _nanoseconds,
     _safe_name,
     _unique,
+    scalar_column,
 )
 from quadmj.recording.blueprint import build_blueprint
 from quadmj.recording.live import LiveView, flush, open_sinks
@@ -252,8 +253,9 @@ class RecordingWriter:
         try:
             for key in self.shapes:
                 arr = np.asarray(series[key], dtype=np.float64)
-                flat = arr.reshape(arr.shape[0], -1)
-                rec.send_columns(key, indexes=[times], columns=_scalar_columns(flat))
+                rec.send_columns(
+                    key, indexes=[times], columns=[scalar_column(arr.reshape(arr.shape[0], -1))]
+                )
         except RuntimeError as exc:
             raise _write_error(self.path, exc) from exc
         self.review.add(rec, int(rows[0]), t, series)
@@ -343,13 +345,6 @@ def _validated_series(episode: Episode, n: int) -> dict[str, np.ndarray]:
             raise ValueError(f"series {key!r} has shape {arr.shape}, expected {n} rows")
         out[key] = arr
     return out
-
-
-def _scalar_columns(flat: np.ndarray) -> Any:
-    n, k = flat.shape
-    return rr.Scalars.columns(scalars=np.ascontiguousarray(flat).reshape(-1)).partition(
-        np.full(n, k, dtype=np.int64)
-    )
 
 
 # --- properties -----------------------------------------------------------------------------------
