@@ -245,6 +245,43 @@ def test_view_data_is_bounded_and_keeps_the_exact_extent():
     assert data.t[0] == 0.0
 
 
+def test_view_data_sample_does_not_depend_on_the_chunking():
+    # the writer feeds the sample in chunks of any length (the streamed run's 4096 rows, the
+    # decimated run's fewer, a last partial chunk): same rows and extents as in one go
+    rng = np.random.default_rng(5)
+    n = 9_001
+    t = np.arange(n) * DT
+    series = {"error/position": rng.standard_normal((n, 3)), "reference/yaw": rng.random(n)}
+    series["error/position"][100, 1] = np.nan
+    series["error/position"][8_000, 2] = np.inf
+    series["reference/yaw"][:50] = np.nan
+    whole = ReviewWriter("demo", shapes_of(series), {})
+    whole._keep_sample(t, series, {})
+    chunked = ReviewWriter("demo", shapes_of(series), {})
+    for start in range(0, n, 997):
+        part = {k: v[start : start + 997] for k, v in series.items()}
+        chunked._keep_sample(t[start : start + 997], part, {})
+    a, b = whole.view_data(), chunked.view_data()
+    assert a is not None and b is not None
+    np.testing.assert_array_equal(a.t, b.t)
+    np.testing.assert_array_equal(a.t, t[:: whole._stride])
+    for key in series:
+        np.testing.assert_array_equal(a.values[key], b.values[key])
+    finite = series["error/position"][np.isfinite(series["error/position"])]
+    assert a.extent == b.extent
+    assert a.extent["error/position"] == (finite.min(), finite.max())
+
+
+def test_finite_extent_skips_nan_and_infinities():
+    from quadmj.recording.review import _finite_extent
+
+    assert _finite_extent(np.array([[1.0, -2.0], [3.0, 0.5]])) == (-2.0, 3.0)
+    assert _finite_extent(np.array([1.0, np.nan, -4.0])) == (-4.0, 1.0)
+    assert _finite_extent(np.array([np.inf, 2.0, -np.inf])) == (2.0, 2.0)
+    assert _finite_extent(np.array([np.nan, np.inf])) is None
+    assert _finite_extent(np.zeros((0, 3))) is None
+
+
 def test_legend_goes_where_it_hides_no_data():
     from quadmj.recording.blueprint import legend_corner
     from quadmj.recording.review import view_data

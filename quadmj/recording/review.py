@@ -235,29 +235,27 @@ class ReviewWriter:
     ) -> None:
         """Every ``stride``-th row (the stride doubles to keep <= VIEW_DATA_ROWS) and extents."""
         n = t.size
-        rows = self._rows + np.arange(n)
+        first = -self._rows % self._stride  # the first row of this chunk that is a multiple
         self._rows += n
         values = {k: np.asarray(v, dtype=np.float64).reshape(n, -1) for k, v in series.items()}
         values |= derived
         for entity, arr in values.items():
-            finite = arr[np.isfinite(arr)]
-            if finite.size:
-                lo, hi = float(finite.min()), float(finite.max())
+            extent = _finite_extent(arr)
+            if extent is not None:
+                lo, hi = extent
                 old = self._extent.get(entity)
                 self._extent[entity] = (
                     (lo, hi) if old is None else (min(old[0], lo), max(old[1], hi))
                 )
-        keep = rows % self._stride == 0
+        keep = slice(first, n, self._stride)
         self._sample_t.append(t[keep].copy())
         for entity, arr in values.items():
             self._sample.setdefault(entity, []).append(arr[keep].copy())
         while self._rows / self._stride > VIEW_DATA_ROWS:
             # the sample holds rows 0, s, 2s, ...: every second one is a multiple of 2s
             self._stride *= 2
-            t_all = np.concatenate(self._sample_t)
-            sel = np.arange(t_all.size) % 2 == 0
-            self._sample_t = [t_all[sel]]
-            self._sample = {k: [np.concatenate(v)[sel]] for k, v in self._sample.items()}
+            self._sample_t = [np.concatenate(self._sample_t)[::2]]
+            self._sample = {k: [np.concatenate(v)[::2]] for k, v in self._sample.items()}
 
     def view_data(self) -> ViewData | None:
         """The sample of the run so far, for :func:`~quadmj.recording.blueprint.build_blueprint`."""
@@ -427,6 +425,24 @@ class ReviewWriter:
                     text=[e.text for e in events], level=[e.level for e in events]
                 ),
             )
+
+
+def _finite_extent(arr: np.ndarray) -> tuple[float, float] | None:
+    """(min, max) of the finite values of ``arr`` (None: there are none).
+
+    Two plain reductions when every value is finite (a NaN makes the minimum NaN, an infinity
+    makes an extremum infinite), the masked gather only otherwise: the extents are taken over
+    every row of every series and helper plot, so this runs over all of a run's data.
+    """
+    if arr.size == 0:
+        return None
+    lo, hi = float(arr.min()), float(arr.max())
+    if math.isfinite(lo) and math.isfinite(hi):
+        return lo, hi
+    finite = arr[np.isfinite(arr)]
+    if not finite.size:
+        return None
+    return float(finite.min()), float(finite.max())
 
 
 @dataclass(frozen=True)
