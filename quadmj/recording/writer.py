@@ -250,16 +250,21 @@ class RecordingWriter:
                 rec.log(key, series_lines(key, int(np.prod(shape)) if shape else 1), static=True)
             self.review.open(rec)
         times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(t))
+        # Each series once as C-contiguous float64 (in a run they are column slices of the row
+        # buffer): the Arrow values of its column, and what the helper plots, the review sample
+        # (extents over every row) and the 3D scene read, which is faster on contiguous memory.
+        dense = dict(series)
         try:
             for key in self.shapes:
-                arr = np.asarray(series[key], dtype=np.float64)
+                arr = np.ascontiguousarray(series[key], dtype=np.float64)
+                dense[key] = arr
                 rec.send_columns(
                     key, indexes=[times], columns=[scalar_column(arr.reshape(arr.shape[0], -1))]
                 )
         except RuntimeError as exc:
             raise _write_error(self.path, exc) from exc
-        self.review.add(rec, int(rows[0]), t, series)
-        self.scene.write(rows, t, series)
+        self.review.add(rec, int(rows[0]), t, dense)
+        self.scene.write(rows, t, dense)
         self.last_sent = int(rows[-1])
 
     def close(self, meta: Mapping[str, Any]) -> None:
