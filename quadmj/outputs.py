@@ -4,8 +4,8 @@ write concurrently, and cleaned up when a run fails or is interrupted.
 How a run writes (:class:`RunOutputs`):
 
 1. The ``.rrd`` is streamed during the run to a unique temporary name in the output directory,
-   ``.<name>.<pid>.<random>.rrd.tmp`` (hidden, never matching ``*.rrd``); the metrics document
-   goes to ``.<name>.<pid>.<random>.metrics.json.tmp`` at the end.
+   ``.<name>.<host>.<pid>.<random>.rrd.tmp`` (hidden, never matching ``*.rrd``); the metrics
+   document goes to ``.<name>.<host>.<pid>.<random>.metrics.json.tmp`` at the end.
 2. :meth:`RunOutputs.commit` takes an exclusive ``flock`` on ``.<name>.lock`` in the output
    directory, renames the ``.rrd`` into place, then the ``metrics.json``, and releases the lock.
    Renames within one directory are atomic, so each file is always either the previous complete
@@ -23,6 +23,11 @@ Concurrent runs of the same scenario into the same directory commit one after th
 the lock: the last to finish wins both files. The lock file stays (removing it would race).
 Atomic against readers, interrupts and failed writes; not made durable against a power loss
 (no fsync).
+
+A process killed outright (SIGKILL, the OOM killer) cannot clean up: its temporaries stay. The
+next run of the same name into the same directory removes them (:func:`remove_stale_temporaries`):
+the temporaries of a process of *this host* (the ``<host>`` tag) that no longer exists. Files of
+other hosts (a directory shared by a cluster) and of live processes are never touched.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import re
 import signal
 import threading
 import uuid
@@ -49,6 +55,8 @@ __all__ = [
     "StopSignals",
     "new_run_id",
     "open_pair",
+    "process_tag",
+    "remove_stale_temporaries",
     "stop_signals",
 ]
 
@@ -56,6 +64,59 @@ __all__ = [
 def new_run_id() -> str:
     """A fresh random id for one run (stored in both of its files)."""
     return uuid.uuid4().hex
+
+
+def _host() -> str:
+    """This host's name as one file-name field (letters, digits and ``-``; at most 32)."""
+    import socket
+
+    return re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname())[:32] or "host"
+
+
+def process_tag() -> str:
+    """``<host>.<pid>``: who writes a temporary (see :func:`remove_stale_temporaries`)."""
+    return f"{_host()}.{os.getpid()}"
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, another user's
+        return True
+    return True
+
+
+def remove_stale_temporaries(directory: Path, prefix: str | None) -> list[Path]:
+    """Removes the hidden temporaries ``.<prefix>.<host>.<pid>[...].tmp`` in ``directory`` (and
+    those a writer made beside them, ``..<prefix>.<host>.<pid>...tmp``) whose process, on this
+    host, no longer exists: what a SIGKILLed run leaves. ``prefix`` None: any name. Returns the
+    removed paths.
+
+    Only names with this host's tag are considered, so files written by other machines into a
+    shared directory stay; a live process (or a reused pid) keeps its files.
+    """
+    name = ".+" if prefix is None else re.escape(prefix)
+    pattern = re.compile(rf"^\.\.?{name}\.{re.escape(_host())}\.(\d+)(\..*)?\.tmp$")
+    removed: list[Path] = []
+    try:
+        entries = list(os.scandir(directory))
+    except OSError:
+        return removed
+    for entry in entries:
+        m = pattern.match(entry.name)
+        if m is None or _alive(int(m.group(1))):
+            continue
+        try:
+            if entry.is_file(follow_symlinks=False):
+                os.unlink(entry.path)
+                removed.append(Path(entry.path))
+        except OSError:  # gone already (another run cleaned it), or not ours to remove
+            pass
+    return removed
 
 
 class RunOutputs:
@@ -83,13 +144,14 @@ class RunOutputs:
         self.rrd = self.out / f"{name}.rrd"
         self.metrics = self.out / f"{name}.metrics.json"
         self.lock = self.out / f".{name}.lock"
-        tag = f"{os.getpid()}.{self.run_id[:12]}"
+        tag = f"{process_tag()}.{self.run_id[:12]}"
         self.rrd_tmp = self.out / f".{name}.{tag}.rrd.tmp"
         self.metrics_tmp = self.out / f".{name}.{tag}.metrics.json.tmp"
         self.committed = False
 
     def __enter__(self) -> RunOutputs:
         self.out.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(self.out, self.name)
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -52,6 +52,7 @@ from typing import Any
 
 from quadmj import __version__, _cli
 from quadmj.errors import ConfigError
+from quadmj.outputs import process_tag, remove_stale_temporaries
 
 JOURNAL_FORMAT = 1
 """Bumped when a journal record changes meaning (part of every run's key)."""
@@ -662,7 +663,7 @@ def execute(task: Task) -> dict[str, Any]:
             rdir = Path(task.record_dir)
             rdir.mkdir(parents=True, exist_ok=True)
             rpath = rdir / f"{scenario.name}-{task.key[:16]}.rrd"
-            tmp = rdir / f".{rpath.name}.{os.getpid()}.tmp"
+            tmp = rdir / f".{rpath.name}.{process_tag()}.tmp"
         result = run(
             scenario, progress=False, models=_MODELS, keep_episode=task.series, recording=tmp
         )
@@ -1390,6 +1391,8 @@ def run_sweep(
     t0 = time.perf_counter()
     runs = plan(sweep)
     out.mkdir(parents=True, exist_ok=True)
+    if (out / "runs").is_dir():  # recordings half-written by a killed sweep of this host
+        remove_stale_temporaries(out / "runs", None)
     journal_before = Journal(out / "journal.jsonl")
     journal_before.close()
     resumed = len({r.key for r in runs} & set(journal_before.records))

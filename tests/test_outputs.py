@@ -189,3 +189,69 @@ def test_outputs_do_not_depend_on_the_working_directory(tmp_path, monkeypatch):
     assert cli.main([str(STEP_X), "--set", "duration=0.5", "--out", "rel", "--no-progress"]) == 1
     _consistent(tmp_path / "rel")
     assert os.listdir(tmp_path) == ["rel"]
+
+
+def _dead_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_stale_temporaries_of_dead_processes_of_this_host_are_removed(tmp_path):
+    from quadmj.outputs import process_tag, remove_stale_temporaries
+
+    host, pid = process_tag().rsplit(".", 1)
+    assert pid == str(os.getpid()) and "." not in host
+    dead = _dead_pid()
+    files = {
+        "stale_rrd": f".step_x.{host}.{dead}.0123456789ab.rrd.tmp",
+        "stale_metrics": f".step_x.{host}.{dead}.0123456789ab.metrics.json.tmp",
+        "stale_nested": f"..step_x.{host}.{dead}.0123456789ab.rrd.tmp.{dead}.abcdef012345.tmp",
+        "live": f".step_x.{host}.{os.getpid()}.0123456789ab.rrd.tmp",
+        "other_host": f".step_x.{host}x.{dead}.0123456789ab.rrd.tmp",
+        "other_name": f".step_xy.{host}.{dead}.0123456789ab.rrd.tmp",
+        "final": "step_x.rrd",
+    }
+    for name in files.values():
+        (tmp_path / name).write_bytes(b"x")
+    removed = remove_stale_temporaries(tmp_path, "step_x")
+    stale = {files[k] for k in ("stale_rrd", "stale_metrics", "stale_nested")}
+    assert {p.name for p in removed} == stale
+    assert {p.name for p in tmp_path.iterdir()} == set(files.values()) - stale
+    # any name (the sweep's runs/ folder)
+    assert {p.name for p in remove_stale_temporaries(tmp_path, None)} == {files["other_name"]}
+
+
+def test_a_sigkilled_run_leaves_temporaries_that_the_next_run_removes(tmp_path):
+    """SIGKILL cannot be handled: the hidden .rrd.tmp stays, until the next run of the same name
+    into the same directory; the pair of that run is whole."""
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "quadmj.run",
+            str(STEP_X),
+            "--set",
+            "duration=60",
+            "--out",
+            str(tmp_path),
+            "--no-progress",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while not _temporaries(tmp_path) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.3)
+    finally:
+        proc.kill()
+        proc.wait()
+    left = _temporaries(tmp_path)
+    assert left, "the killed run left no temporary to clean (it should have been streaming)"
+    assert cli.main(
+        [str(STEP_X), "--set", "duration=0.05", "--out", str(tmp_path), "--no-progress"]
+    ) in (0, 1)
+    assert _temporaries(tmp_path) == []
+    _consistent(tmp_path)

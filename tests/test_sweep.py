@@ -391,6 +391,16 @@ def test_record_failures_writes_recordings_of_the_failed_runs_only(tmp_path):
     rrd = Path(rows[1]["recording"])
     assert rrd.parent == out / "runs" and rrd.stat().st_size > 0
     assert sorted(p.name for p in (out / "runs").iterdir()) == [rrd.name]
+    # a recording half-written by a SIGKILLed sweep of this host is removed when it resumes
+    from quadmj.outputs import process_tag
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    host = process_tag().rsplit(".", 1)[0]
+    stale = out / "runs" / f".{rrd.name}.{host}.{dead.pid}.tmp"
+    stale.write_bytes(b"half a recording")
+    assert sw.main([str(path), "--out", str(out), "--record", "failures", "--no-plots"]) == 0
+    assert sorted(p.name for p in (out / "runs").iterdir()) == [rrd.name]
 
 
 def test_a_bad_out_is_one_line_before_any_run(tmp_path, capsys):
