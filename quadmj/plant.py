@@ -310,6 +310,11 @@ class Plant:
         self._xfrc = d.xfrc_applied[self.body_id]
         self._qfrc_rot = d.qfrc_applied[v + 3 : v + 6]
         self._omega = d.qvel[v + 3 : v + 6]
+        # The same buffers as memoryviews, for set_controls: a memoryview item read or write of a
+        # float costs a third of numpy's (same float64 memory, same values).
+        self._ctrl_mv = memoryview(self._ctrl)
+        self._omega_mv = memoryview(self._omega)
+        self._qfrc_rot_mv = memoryview(self._qfrc_rot)
         self.gyro_torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.forces: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
@@ -366,10 +371,50 @@ class Plant:
         mujoco.mj_forward(m, d)
 
     def set_controls(self, thrust: Sequence[float]) -> None:
-        """Writes the rotor thrust commands [N] and updates the gyroscopic torque to match."""
-        c = self._ctrl
-        c[0], c[1], c[2], c[3] = thrust
-        self._update_gyro()
+        """Writes the rotor thrust commands [N] and updates the gyroscopic torque to match.
+
+        The run loop calls this every physics step: it is :meth:`rotor_forces` and
+        :meth:`_update_gyro` written out (the same expressions), through memoryviews.
+        """
+        f1, f2, f3, f4 = thrust
+        c = self._ctrl_mv
+        try:
+            c[0] = f1
+            c[1] = f2
+            c[2] = f3
+            c[3] = f4
+        except TypeError:  # not floats (e.g. ints): numpy converts them, as it always did
+            self._ctrl[0], self._ctrl[1], self._ctrl[2], self._ctrl[3] = f1, f2, f3, f4
+            f1, f2, f3, f4 = self._ctrl.tolist()
+        if self._has_act:  # the thrust comes from the motor state
+            f1, f2, f3, f4 = self._thrust_state.tolist()
+        # rotor_forces(): gain * min(max(x, lo), hi) per rotor
+        lo, hi, g = self._lo, self._hi, self._gain
+        f1 = lo if lo > f1 else f1
+        f2 = lo if lo > f2 else f2
+        f3 = lo if lo > f3 else f3
+        f4 = lo if lo > f4 else f4
+        f1 = g * (hi if hi < f1 else f1)
+        f2 = g * (hi if hi < f2 else f2)
+        f3 = g * (hi if hi < f3 else f3)
+        f4 = g * (hi if hi < f4 else f4)
+        self.forces = (f1, f2, f3, f4)
+        # _update_gyro(): tau_g = h_r (-q, p, 0), h_r = Ir sum_i s_i w_i, w_i = sqrt(max(f_i, 0)/k)
+        ik = self._inv_k
+        sqrt = math.sqrt
+        h = self._ir * (
+            -sqrt((0.0 if f1 < 0.0 else f1) * ik)
+            + sqrt((0.0 if f2 < 0.0 else f2) * ik)
+            - sqrt((0.0 if f3 < 0.0 else f3) * ik)
+            + sqrt((0.0 if f4 < 0.0 else f4) * ik)
+        )
+        om = self._omega_mv
+        tx, ty = -h * om[1], h * om[0]
+        g3 = self._qfrc_rot_mv
+        g3[0] = tx
+        g3[1] = ty
+        g3[2] = 0.0
+        self.gyro_torque = (tx, ty, 0.0)
 
     def set_disturbance(self, force: Sequence[float], torque: Sequence[float]) -> None:
         """External wrench on the vehicle's CoM, world frame [N], [N m], held over the next step."""
