@@ -52,6 +52,7 @@ class SensorSettings(Protocol):
 
 
 IDEAL = SensorConfig()  # a perfect sensor: the scenario's defaults
+_new_tuple = tuple.__new__
 
 
 def steps_per(period: float, dt: float, what: str) -> int:
@@ -182,7 +183,8 @@ class SensorLayer:
                 acc = ca.read(i, acc)
             if cg is not None:
                 gyr = cg.read(i, gyr)
-        return Measurement(t, p, acc, gyr)  # type: ignore[arg-type]
+        # tuple.__new__ is what Measurement(...) calls, without its Python-level frame (every step)
+        return _new_tuple(Measurement, (t, p, acc, gyr))  # type: ignore[return-value]
 
     @property
     def gyro_bias(self) -> tuple[float, float, float]:

@@ -556,18 +556,20 @@ def run(
                             force, torque = dist.sample(t)
                             plant.set_disturbance(force, torque)
                         set_controls(cmd)
+                        rp, rv, ra, _, ryaw, _ = ref
+                        _, mp, mf, mw = meas
                         pack_row(
                             rows,  # type: ignore[arg-type]  # an ndarray is a writable buffer
                             (i - start) * row_bytes,
                             *pos,
                             *vel,
-                            *ref.position,
-                            *ref.velocity,
-                            *ref.acceleration,
-                            ref.yaw,
-                            *meas.position,
-                            *meas.specific_force,
-                            *meas.angular_rate,
+                            *rp,
+                            *rv,
+                            *ra,
+                            ryaw,
+                            *mp,
+                            *mf,
+                            *mw,
                             *est.quaternion,
                             *est.bias,
                             *est.innovation,
@@ -585,12 +587,20 @@ def run(
                             break
                         step()
                         pos = qpos.tolist()
-                        stop = state_termination(
-                            plant, pos, ref.position, fly2, ground, bool(warned)
-                        )
-                        if stop is not None:
-                            reason = stop
-                            break
+                        # state_termination's checks, in a fast path for the usual case: a finite
+                        # squared error within the fly-away bound means a finite position, and
+                        # with no warning, no contact and z above the ground nothing stops
+                        ex, ey, ez = pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2]
+                        e2 = ex * ex + ey * ey + ez * ez
+                        if (
+                            warned
+                            or not (e2 <= fly2 and e2 - e2 == 0.0)
+                            or (ground is not None and (pos[2] < ground or d.ncon))
+                        ):
+                            stop = state_termination(plant, pos, rp, fly2, ground, bool(warned))
+                            if stop is not None:
+                                reason = stop
+                                break
                         if bar is not None and i % 2000 == 0:
                             bar.update(t - bar.n)
                     else:  # a full chunk (or the last one): to the sinks

@@ -99,6 +99,7 @@ PathSample = tuple[Vec3, Vec3, Vec3, Vec3]
 _ZERO: Vec3 = (0.0, 0.0, 0.0)
 _TWO_PI = 2.0 * math.pi
 _HEADING_MIN_SPEED_SQ = 1e-12  # (1e-6 m/s)^2
+_new_tuple = tuple.__new__
 PAPER_YAW_STEPS: tuple[tuple[float, float], ...] = ((20.0, 0.7853981633974483), (30.0, 0.0))
 """The paper's yaw reference: psi_d = pi/4 for 20 <= t < 30, else 0."""
 
@@ -777,7 +778,8 @@ class Trajectory:
         """The reference at time ``t`` [s]."""
         p, v, a, j = self._path(t)
         yaw, rate = self._yaw(t, v, a)
-        return Reference(p, v, a, j, yaw, rate)
+        # tuple.__new__ is what Reference(...) calls, without its Python-level frame (every step)
+        return _new_tuple(Reference, (p, v, a, j, yaw, rate))  # type: ignore[return-value]
 
     def __repr__(self) -> str:
         return (
