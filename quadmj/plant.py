@@ -312,9 +312,10 @@ class Plant:
         self._omega = d.qvel[v + 3 : v + 6]
         # The same buffers as memoryviews, for set_controls: a memoryview item read or write of a
         # float costs a third of numpy's (same float64 memory, same values).
-        self._ctrl_mv = memoryview(self._ctrl)
-        self._omega_mv = memoryview(self._omega)
-        self._qfrc_rot_mv = memoryview(self._qfrc_rot)
+        # (cast through bytes to the same "d" format: typed as float views)
+        self._ctrl_mv = memoryview(self._ctrl).cast("B").cast("d")
+        self._omega_mv = memoryview(self._omega).cast("B").cast("d")
+        self._qfrc_rot_mv = memoryview(self._qfrc_rot).cast("B").cast("d")
         self.gyro_torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.forces: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
