@@ -197,21 +197,20 @@ class AttitudeEstimator:
         tick runs on the last good specific force with no position innovation. A non-finite
         gyro sample is not caught: it makes the attitude non-finite, loudly.
         """
-        t = meas.t
+        t, pm, f, w = meas
         if t <= self._t:
             return
         self._t = t
         sqrt = math.sqrt
         h = self._h
-        fx, fy, fz = meas.specific_force
-        pm = meas.position
+        fx, fy, fz = f
         chk = fx + fy + fz + pm[0] + pm[1] + pm[2]
         good = chk - chk == 0.0  # False for a NaN or infinite sample
         if good:
             self._f = (fx, fy, fz)
         else:  # drop the sample: hold the last good specific force, no position innovation
             fx, fy, fz = self._f
-        wx, wy, wz = meas.angular_rate
+        wx, wy, wz = w
         ox, oy, oz = self._w
         bx, by, bz = self._b
         sx, sy, sz = self._sig

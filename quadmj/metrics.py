@@ -131,13 +131,19 @@ class ExactSum:
         frac, exp = np.frexp(x)
         mant = (frac * 2.0**53).astype(np.int64)  # exact: |mant| < 2**53
         hi, lo = mant >> 26, mant & ((1 << 26) - 1)  # mant = hi * 2**26 + lo, arithmetic shift
-        shifts, group = np.unique(exp.astype(np.int64) + (self._BIAS - 53), return_inverse=True)
+        # values grouped by exponent: bin k holds the exponent e0 + k (bincount, no sort)
+        exp = exp.astype(np.int64)
+        e0 = int(exp.min())
+        group = exp - e0
+        shift0 = e0 + self._BIAS - 53
         for start in range(0, x.size, 1 << 24):  # float64 sums of < 2**24 parts stay exact
             sl = slice(start, start + (1 << 24))
-            his = np.bincount(group[sl], weights=hi[sl], minlength=shifts.size)
-            los = np.bincount(group[sl], weights=lo[sl], minlength=shifts.size)
-            for k, h, lo_ in zip(shifts.tolist(), his.tolist(), los.tolist(), strict=True):
-                self._total += ((int(h) << 26) + int(lo_)) << k
+            his = np.bincount(group[sl], weights=hi[sl])
+            los = np.bincount(group[sl], weights=lo[sl])
+            used = np.nonzero((his != 0.0) | (los != 0.0))[0]
+            parts = zip(used.tolist(), his[used].tolist(), los[used].tolist(), strict=True)
+            for k, h, lo_ in parts:
+                self._total += ((int(h) << 26) + int(lo_)) << (shift0 + k)
         return self
 
     def value(self) -> float:

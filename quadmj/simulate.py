@@ -41,7 +41,7 @@ from quadmj.estimation import estimate_errors
 from quadmj.metrics import OnlineMetrics, evaluate_thresholds
 from quadmj.outputs import RunInterrupted
 from quadmj.plant import Plant, apply_overrides, load_spec, mujoco_warnings, vehicle_params
-from quadmj.rotations import euler_from_quat, quat_from_euler
+from quadmj.rotations import quat_from_euler
 from quadmj.scenario import Scenario
 from quadmj.sensors import SensorLayer
 from quadmj.trajectories import build_trajectory
@@ -687,6 +687,27 @@ _ROW_LAYOUT: tuple[tuple[str, int], ...] = (
 _ROW_WIDTH = sum(k for _, k in _ROW_LAYOUT)
 
 
+def _euler_rows(q: np.ndarray) -> np.ndarray:
+    """:func:`~quadmj.rotations.euler_from_quat` of each row of q (n, 4), bit for bit.
+
+    The products and sums are numpy's (the same IEEE operations as the scalar code); the
+    ``atan2``/``asin`` are :mod:`math`'s, mapped over the rows, because numpy's vectorised ones
+    differ from them in the last bit (``quadmj.estimation.euler_array`` is the all-numpy one).
+    """
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    r31 = np.clip(2.0 * (x * z - w * y), -1.0, 1.0)
+    r32 = 2.0 * (y * z + w * x)
+    r33 = 1.0 - 2.0 * (x * x + y * y)
+    r21 = 2.0 * (x * y + w * z)
+    r11 = 1.0 - 2.0 * (y * y + z * z)
+    out = np.empty((q.shape[0], 3))
+    out[:, 0] = list(map(math.atan2, r32.tolist(), r33.tolist()))
+    out[:, 1] = list(map(math.asin, r31.tolist()))
+    np.negative(out[:, 1], out=out[:, 1])
+    out[:, 2] = list(map(math.atan2, r21.tolist(), r11.tolist()))
+    return out
+
+
 def _chunk_series(setup: Setup, rows: np.ndarray) -> dict[str, np.ndarray]:
     """The episode series of a chunk of the row buffer (n rows of ``_ROW_LAYOUT`` + signals),
     derived series included. Row by row, so chunks concatenate to the whole episode's series."""
@@ -700,8 +721,7 @@ def _chunk_series(setup: Setup, rows: np.ndarray) -> dict[str, np.ndarray]:
         c += k
     # The series in their documented order (quadmj.episode), derived ones in between.
     s: dict[str, np.ndarray] = {key: col[key] for key, _ in _ROW_LAYOUT[:4]}  # truth/...
-    quats = col["truth/quaternion"].tolist()
-    s["truth/euler"] = np.array([euler_from_quat(q) for q in quats]).reshape(n, 3)
+    s["truth/euler"] = _euler_rows(col["truth/quaternion"])
     for key, _ in _ROW_LAYOUT[4:11]:  # reference/... and measurement/...
         s[key] = col[key]
     s["error/position"] = s["truth/position"] - s["reference/position"]
