@@ -141,6 +141,7 @@ class ReviewWriter:
         self._stride = 1  # a power of two: the sample holds the rows with index % stride == 0
         self._sample_t: list[np.ndarray] = []
         self._sample: dict[str, list[np.ndarray]] = {}
+        self._sample_first: list[int] = []  # the row index of each piece's first row
         self._extent: dict[str, tuple[float, float]] = {}
 
     # --- styling ---------------------------------------------------------------------------------
@@ -248,14 +249,22 @@ class ReviewWriter:
                     (lo, hi) if old is None else (min(old[0], lo), max(old[1], hi))
                 )
         keep = slice(first, n, self._stride)
+        self._sample_first.append(self._rows - n + first)
         self._sample_t.append(t[keep].copy())
         for entity, arr in values.items():
             self._sample.setdefault(entity, []).append(arr[keep].copy())
         while self._rows / self._stride > VIEW_DATA_ROWS:
-            # the sample holds rows 0, s, 2s, ...: every second one is a multiple of 2s
+            # the sample holds rows 0, s, 2s, ...: every second one is a multiple of 2s. Each
+            # piece keeps its own (half as many rows copied as concatenating them all first)
+            s = self._stride
             self._stride *= 2
-            self._sample_t = [np.concatenate(self._sample_t)[::2]]
-            self._sample = {k: [np.concatenate(v)[::2]] for k, v in self._sample.items()}
+            starts = [(g // s) % 2 for g in self._sample_first]
+            self._sample_first = [
+                g + a * s for g, a in zip(self._sample_first, starts, strict=True)
+            ]
+            self._sample_t = [v[a::2].copy() for v, a in zip(self._sample_t, starts, strict=True)]
+            for entity, pieces in self._sample.items():
+                self._sample[entity] = [v[a::2].copy() for v, a in zip(pieces, starts, strict=True)]
 
     def view_data(self) -> ViewData | None:
         """The sample of the run so far, for :func:`~quadmj.recording.blueprint.build_blueprint`."""
