@@ -307,3 +307,32 @@ def test_flat_series_get_a_minimum_span():
     assert ranges["rotor/speed"] == pytest.approx((1 - 0.01, 1 + 0.01))
     moving = view_data("demo", t, {"error/position": np.linspace(0, 1, n)[:, None]}, {})
     assert narrow_ranges(moving) == {}
+
+
+def test_shared_view_properties_are_what_rerun_builds_from_the_plain_arguments():
+    # build_blueprint shares one converted VisibleTimeRanges / PlotLegend / ScalarAxis between
+    # views; a view gets the same components as from rerun's own conversion of the arguments
+    from quadmj.recording.blueprint import _legend, _time_ranges, _window, _y_axis
+
+    def props(view: rrb.TimeSeriesView) -> dict[str, list]:
+        out = {}
+        for name, arch in view.properties.items():
+            for batch in arch.as_component_batches():
+                key = f"{name}/{batch.component_descriptor().component}"
+                out[key] = batch.as_arrow_array().to_pylist()
+        return out
+
+    plain = rrb.TimeSeriesView(
+        contents=["/a"],
+        time_ranges=[_window(0.0, 3.0)],
+        axis_y=rrb.ScalarAxis(range=(-1.0, 2.0)),
+        plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftBottom, visible=False),
+    )
+    shared = rrb.TimeSeriesView(
+        contents=["/a"],
+        time_ranges=_time_ranges(0.0, 3.0),
+        axis_y=_y_axis(-1.0, 2.0),
+        plot_legend=_legend(rrb.Corner2D.LeftBottom, False),
+    )
+    assert props(shared) == props(plain) and len(props(plain)) >= 4
+    assert _time_ranges(0.0, 3.0) is _time_ranges(0.0, 3.0)

@@ -16,6 +16,7 @@ Legend names, colours and widths of the series: :mod:`quadmj.recording.style`.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -160,6 +161,24 @@ def _window(lo: float, hi: float) -> rrb.VisibleTimeRange:
     )
 
 
+# The properties of the time-series views, each converted to Arrow once and shared by every view
+# (and both blueprints of a run) that has it: rerun converts them in Python per view otherwise,
+# about a third of building the ~80 views. The archetypes are not changed after construction.
+@functools.lru_cache(maxsize=64)
+def _time_ranges(lo: float, hi: float) -> rrb.archetypes.VisibleTimeRanges:
+    return rrb.archetypes.VisibleTimeRanges([_window(lo, hi)])
+
+
+@functools.lru_cache(maxsize=64)
+def _legend(corner: rrb.Corner2D, visible: bool) -> rrb.PlotLegend:
+    return rrb.PlotLegend(corner=corner, visible=visible)
+
+
+@functools.lru_cache(maxsize=256)
+def _y_axis(lo: float, hi: float) -> rrb.ScalarAxis:
+    return rrb.ScalarAxis(range=(lo, hi))
+
+
 def build_blueprint(
     name: str,
     shapes: Mapping[str, Sequence[int]],
@@ -201,12 +220,12 @@ def build_blueprint(
     ) -> rrb.TimeSeriesView:
         kwargs: dict[str, Any] = {}
         if window is not None:
-            kwargs["time_ranges"] = [_window(*window)]
+            kwargs["time_ranges"] = _time_ranges(*window)
         keys = [c.lstrip("/") for c in contents]
         y_range = None
         if keys and all(k in narrow for k in keys):
             y_range = (min(narrow[k][0] for k in keys), max(narrow[k][1] for k in keys))
-            kwargs["axis_y"] = rrb.ScalarAxis(range=y_range)
+            kwargs["axis_y"] = _y_axis(*y_range)
         corner = (
             legend_corner(data, keys, window, y_range, rows=grid["rows"])
             if legend
@@ -216,7 +235,7 @@ def build_blueprint(
             origin="/",
             contents=contents,
             name=title,
-            plot_legend=rrb.PlotLegend(corner=corner, visible=legend),
+            plot_legend=_legend(corner, legend),
             **kwargs,
         )
 
