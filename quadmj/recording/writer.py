@@ -259,7 +259,7 @@ class RecordingWriter:
                 arr = np.ascontiguousarray(series[key], dtype=np.float64)
                 dense[key] = arr
                 rec.send_columns(
-                    key, indexes=[times], columns=[scalar_column(arr.reshape(arr.shape[0], -1))]
+                    key, indexes=[times], columns=_scalar_columns(arr.reshape(arr.shape[0], -1))
                 )
         except RuntimeError as exc:
             raise _write_error(self.path, exc) from exc
@@ -350,6 +350,11 @@ def _validated_series(episode: Episode, n: int) -> dict[str, np.ndarray]:
             raise ValueError(f"series {key!r} has shape {arr.shape}, expected {n} rows")
         out[key] = arr
     return out
+
+
+def _scalar_columns(flat: np.ndarray) -> list[rr.ComponentColumn]:
+    """The columns of one series' ``send_columns`` (rows, width): its Scalars column."""
+    return [scalar_column(flat)]
 
 
 # --- properties -----------------------------------------------------------------------------------
