@@ -457,7 +457,8 @@ def run(
     # Row buffer: row i of the episode is packed straight from the step's floats into one
     # preallocated float64 chunk (columns: _ROW_LAYOUT, then the controller's signals), so the
     # loop keeps no per-step Python objects alive; a full chunk goes to the sinks and is reused.
-    width = _ROW_WIDTH + sum(ctrl.signal_sizes)
+    n_signals = sum(size for _, size in ctrl.tick_signals())  # the floats signals() returns
+    width = _ROW_WIDTH + n_signals
     chunk = max(1, min(int(chunk_rows), n_steps))
     rows = np.empty((chunk, width))
     pack_row = struct.Struct(f"{width}d").pack_into
@@ -501,7 +502,7 @@ def run(
         nonlocal sink_ns
         t0 = time.perf_counter_ns()
         t = np.arange(start, start + m, dtype=float) * dt
-        series = _chunk_series(setup, rows[:m])
+        series = _chunk_series(setup, rows[:m], start)
         online.add(start, t, series)
         online.add_ticks(ticks_ns)
         ticks_ns.clear()
@@ -616,8 +617,8 @@ def run(
                 # size
                 raise ValueError(
                     f"step {i}: cannot record the row ({exc}); controller '{ctrl.name}' must "
-                    f"return {sum(ctrl.signal_sizes)} floats from signals() (signal_sizes) and 4 "
-                    "from update()"
+                    f"return {n_signals} floats from signals() (signal_sizes, see tick_signals) "
+                    "and 4 from update()"
                 ) from exc
         wall_s = time.perf_counter() - t_loop - sink_ns / 1e9
         if bar is not None:
@@ -708,9 +709,10 @@ def _euler_rows(q: np.ndarray) -> np.ndarray:
     return out
 
 
-def _chunk_series(setup: Setup, rows: np.ndarray) -> dict[str, np.ndarray]:
+def _chunk_series(setup: Setup, rows: np.ndarray, start: int = 0) -> dict[str, np.ndarray]:
     """The episode series of a chunk of the row buffer (n rows of ``_ROW_LAYOUT`` + signals),
-    derived series included. Row by row, so chunks concatenate to the whole episode's series."""
+    derived series included; ``start``: the episode row of the chunk's first row. Row by row,
+    so chunks concatenate to the whole episode's series."""
     plant = setup.plant
     ctrl = setup.controller
     n = rows.shape[0]
@@ -751,14 +753,48 @@ def _chunk_series(setup: Setup, rows: np.ndarray) -> dict[str, np.ndarray]:
         s[key] = col[key]
     if sum(ctrl.signal_sizes) and n:
         c = _ROW_WIDTH
-        for name, size in zip(ctrl.signal_names, ctrl.signal_sizes, strict=True):
-            s[f"controller/{name}"] = rows[:, c] if size == 1 else rows[:, c : c + size]
+        sig: dict[str, np.ndarray] = {}
+        for name, size in ctrl.tick_signals():
+            sig[name] = rows[:, c] if size == 1 else rows[:, c : c + size]
             c += size
+        if ctrl.derived_signals:
+            sig.update(_derived_signals(ctrl, sig, n, start, setup.scenario.control_substeps))
+        for name in ctrl.signal_names:
+            s[f"controller/{name}"] = sig[name]
         if "V_p_potential" in ctrl.signal_names:
             # V_p (CONTROL_SPEC 4.4) = kinetic part from ground truth + the controller's potential
             de = s["truth/velocity"] - s["reference/velocity"]
             s["controller/V_p"] = 0.5 * np.sum(de**2, axis=1) + s["controller/V_p_potential"]
     return s
+
+
+def _derived_signals(
+    ctrl: Controller, sig: Mapping[str, np.ndarray], n: int, start: int, sub: int
+) -> dict[str, np.ndarray]:
+    """The controller's ``derived_signals`` of n rows from its other signals (``derive_signals``).
+
+    The signals are held between controller ticks (rows ``0, sub, 2 sub, ...``), so with
+    ``sub > 1`` only the chunk's first row and its tick rows are derived, then held.
+    """
+    if sub > 1 and n > 1:
+        first = (-start) % sub
+        keep = np.arange(first, n, sub)
+        if first:
+            keep = np.concatenate([[0], keep])
+        hold = np.searchsorted(keep, np.arange(n), side="right") - 1
+        derived = ctrl.derive_signals({k: v[keep] for k, v in sig.items()})
+        out = {k: np.asarray(v)[hold] for k, v in derived.items()}
+    else:
+        out = {k: np.asarray(v) for k, v in ctrl.derive_signals(sig).items()}
+    sizes = dict(zip(ctrl.signal_names, ctrl.signal_sizes, strict=True))
+    for name in ctrl.derived_signals:
+        size = sizes[name]
+        want = (n,) if size == 1 else (n, size)
+        if name not in out or out[name].shape != want:
+            raise ValueError(
+                f"controller '{ctrl.name}': derive_signals() must return '{name}' of shape {want}"
+            )
+    return out
 
 
 def _episode_meta(setup: Setup) -> dict[str, Any]:

@@ -417,3 +417,115 @@ def test_a_third_party_package_adds_a_controller_through_the_entry_point_group(
     assert "thirdparty_blf" in registry.available()
     cls = registry.get("thirdparty_blf")
     assert cls.__name__ == "Mine" and cls.validate_gains({})["kp"] == (160.0,) * 3
+
+
+def _short_run(name="hierarchical_blf", sets=(), **kw):
+    from quadmj.scenario import load_scenario
+    from quadmj.simulate import run
+
+    sc = load_scenario(
+        "scenarios/roll_0p3.yaml", [f"controller.name={name}", "duration=0.6", *sets]
+    )
+    return run(sc, False, **kw).episode
+
+
+@pytest.mark.parametrize("levels", [False, True])
+def test_derived_lyapunov_signals_equal_the_scalar_formulas(levels):
+    """derive_signals (per chunk, vectorised) gives V_p_potential (4.4 / 4.5), V_att (5.7) and
+    the barrier margins bit for bit as the scalar formulas of the tick would."""
+    ep = _short_run(sets=[f"controller.gains.xy_levels={str(levels).lower()}"], chunk_rows=250)
+    c = blf(xy_levels=levels)
+    g = c.gains
+    s = ep.series
+    # the tick's position error (control every step: each row is a tick)
+    e = (s["measurement/position"] - s["reference/position"]).tolist()
+    v = s["controller/v"].tolist()
+    ea = s["controller/attitude_error"].tolist()
+    oe = s["controller/rate_error"].tolist()
+    kp, kd, B, lp, ld = g["kp"], g["kd"], g["B"], g["Lp"], g["Ld"]
+    ix, iy, iz = VEH.inertia
+    for i in range(len(e)):
+        pot = 0.0
+        for k in range(3):
+            if levels and k < 2:
+                term = lp * lp / kp[k] * log_cosh(kp[k] * e[i][k] / lp) + ld * ld / (
+                    kd[k] * B[k]
+                ) * log_cosh(kd[k] * v[i][k] / ld)
+            else:
+                term = kp[k] * log_cosh(e[i][k]) + kd[k] / B[k] * log_cosh(v[i][k])
+            pot = term if k == 0 else pot + term
+        assert s["controller/V_p_potential"][i] == pot
+        dp = g["kb_phi"] ** 2 - ea[i][0] * ea[i][0]
+        dt = g["kb_theta"] ** 2 - ea[i][1] * ea[i][1]
+        v_att = (
+            0.5 * ea[i][2] * ea[i][2]
+            + 0.5 * math.log(g["kb_phi"] ** 2 / dp)
+            + (0.5 * math.log(g["kb_theta"] ** 2 / dt))
+            + 0.5 * (ix * oe[i][0] * oe[i][0] + iy * oe[i][1] * oe[i][1] + iz * oe[i][2] * oe[i][2])
+        )
+        assert s["controller/V_att"][i] == v_att
+        assert s["controller/barrier_margin"][i].tolist() == [
+            1.0 - abs(ea[i][0]) / g["kb_phi"],
+            1.0 - abs(ea[i][1]) / g["kb_theta"],
+        ]
+    assert "controller/position_error" not in s  # the auxiliary signal is not recorded
+
+
+def test_derived_signals_of_a_subclass_across_chunks_and_held_between_ticks(monkeypatch):
+    """A plugin that extends the paper's controller with one appended signal and one derived
+    signal: both recorded in their columns, the derived one per tick and held in between, with
+    chunks that cut the ticks anywhere; the inherited signals are unchanged."""
+
+    class Extended(HierarchicalBLF):
+        name = "test_extended_blf"
+        signal_names = (*HierarchicalBLF.signal_names, "tick_count", "thrust_squared")
+        signal_sizes = (*HierarchicalBLF.signal_sizes, 1, 1)
+        derived_signals = (*HierarchicalBLF.derived_signals, "thrust_squared")
+
+        def reset(self, meas, ref):
+            self._n = 0.0
+            super().reset(meas, ref)
+
+        def update(self, meas, ref):
+            self._n += 1.0
+            return super().update(meas, ref)
+
+        def signals(self):
+            return (*super().signals(), self._n)
+
+        def derive_signals(self, signals):
+            out = dict(super().derive_signals(signals))
+            out["thrust_squared"] = signals["thrust"] ** 2
+            return out
+
+    monkeypatch.setitem(registry._runtime, Extended.name, Extended)
+    sets = ["control_period=0.003"]
+    ep = _short_run(Extended.name, sets, chunk_rows=100)
+    base = _short_run(sets=sets, chunk_rows=4096)
+    s = ep.series
+    n = len(ep)
+    np.testing.assert_array_equal(s["controller/tick_count"], np.arange(n) // 3 + 1.0)
+    np.testing.assert_array_equal(s["controller/thrust_squared"], s["controller/thrust"] ** 2)
+    for key, value in base.series.items():
+        np.testing.assert_array_equal(s[key], value, err_msg=key)
+
+
+def test_derive_signals_of_the_wrong_shape_is_an_error(monkeypatch):
+    class Wrong(HierarchicalBLF):
+        name = "test_wrong_derived"
+
+        def derive_signals(self, signals):
+            out = dict(super().derive_signals(signals))
+            out["V_att"] = out["V_att"][:-1]
+            return out
+
+    monkeypatch.setitem(registry._runtime, Wrong.name, Wrong)
+    with pytest.raises(ValueError, match="derive_signals.*'V_att'"):
+        _short_run(Wrong.name)
+
+
+def test_tick_signals_lists_what_signals_returns():
+    c = blf()
+    assert [n for n, _ in c.tick_signals()][:2] == ["position_error", "v"]
+    assert not {"V_p_potential", "V_att", "barrier_margin"} & {n for n, _ in c.tick_signals()}
+    assert sum(size for _, size in c.tick_signals()) == 35 - 4 + 3

@@ -27,12 +27,15 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from quadmj import _checks as checks
 from quadmj.errors import ConfigError
 from quadmj.estimation import AttitudeEstimator, EstimatorSettings
 from quadmj.types import Measurement, Oracle, Quat, Reference, Vec3
+
+if TYPE_CHECKING:
+    import numpy as np
 
 VELOCITY_SOURCES: tuple[str, ...] = ("none", "oracle", "estimator", "finite_difference")
 """Where a controller's velocity comes from (``Controller.velocity_source``)."""
@@ -101,6 +104,12 @@ class Controller:
       signal_names: names of the internal signals returned by :meth:`signals`, in order.
       signal_sizes: number of float components of each signal.
       has_barrier: True when the controller reports barrier margins (``barrier_margin`` signal).
+      derived_signals: optional, names in :attr:`signal_names` that :meth:`signals` leaves out:
+        the run computes them once per chunk of rows with :meth:`derive_signals` (for signals
+        that only feed the recording and can be computed vectorised from the others, so that
+        the tick does not pay for them).
+      auxiliary_signals: optional, ``(name, size)`` pairs that :meth:`signals` returns *first*,
+        before the declared ones: inputs of :meth:`derive_signals`, not recorded.
     """
 
     name: ClassVar[str] = ""
@@ -111,6 +120,8 @@ class Controller:
     signal_names: ClassVar[tuple[str, ...]] = ()
     signal_sizes: ClassVar[tuple[int, ...]] = ()
     has_barrier: ClassVar[bool] = False
+    derived_signals: ClassVar[tuple[str, ...]] = ()
+    auxiliary_signals: ClassVar[tuple[tuple[str, int], ...]] = ()
 
     def __init__(
         self,
@@ -253,8 +264,39 @@ class Controller:
         raise NotImplementedError
 
     def signals(self) -> tuple[float, ...]:
-        """The internal signals of the last tick, flattened in :attr:`signal_names` order."""
+        """The internal signals of the last tick, flattened in :attr:`signal_names` order.
+
+        With the optional :attr:`auxiliary_signals` / :attr:`derived_signals`: the auxiliary
+        ones first, then :attr:`signal_names` without the derived ones (:meth:`tick_signals`).
+        """
         return ()
+
+    @classmethod
+    def tick_signals(cls) -> tuple[tuple[str, int], ...]:
+        """``(name, size)`` of what :meth:`signals` returns, in order: :attr:`auxiliary_signals`,
+        then :attr:`signal_names` / :attr:`signal_sizes` without :attr:`derived_signals`."""
+        derived = cls.derived_signals
+        return tuple(cls.auxiliary_signals) + tuple(
+            (name, size)
+            for name, size in zip(cls.signal_names, cls.signal_sizes, strict=True)
+            if name not in derived
+        )
+
+    def derive_signals(self, signals: Mapping[str, np.ndarray]) -> Mapping[str, np.ndarray]:
+        """The :attr:`derived_signals` of a chunk of rows, from the other signals (optional hook).
+
+        Args:
+          signals: every signal :meth:`signals` returned (:meth:`tick_signals`), as arrays of the
+            chunk's n rows: shape (n,) for a size-1 signal, (n, size) otherwise.
+
+        Returns:
+          name -> array of the same shape convention, for each name in :attr:`derived_signals`.
+          Row by row: a row's value may depend on that row's signals only (the run splits an
+          episode into chunks anywhere, and may pass only the rows of controller ticks).
+        """
+        if self.derived_signals:
+            raise NotImplementedError(f"{type(self).__name__} declares derived_signals")
+        return {}
 
     def barrier_crossed(self) -> bool:
         """True when the last tick found an error outside its barrier (controllers with one)."""

@@ -33,6 +33,8 @@ import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+import numpy as np
+
 from quadmj import _checks as checks
 from quadmj.allocation import allocate
 from quadmj.controllers.base import Controller, VehicleParams
@@ -45,6 +47,17 @@ _TWO_PI = TWO_PI
 _LN2 = math.log(2.0)  # as quadmj.rotations.log_cosh
 _exp = math.exp
 _log1p = math.log1p
+
+
+def _mapped(*fns_x: Any) -> np.ndarray:
+    """``_mapped(f, g, x)``: f(g(x)) of each element of the array x, with math's functions, same
+    shape (derive_signals: numpy's own vectorised exp/log differ from math's in the last bit)."""
+    *fns, x = fns_x
+    it = iter(x.ravel().tolist())
+    for fn in reversed(fns):
+        it = map(fn, it)
+    return np.fromiter(it, float, x.size).reshape(x.shape)
+
 
 _SIGNALS = (
     ("v", 3),  # filter output v (4.1), a scaled, lagged velocity error [m/s]
@@ -72,6 +85,11 @@ class HierarchicalBLF(Controller):
     has_barrier: ClassVar[bool] = True
     signal_names: ClassVar[tuple[str, ...]] = tuple(n for n, _ in _SIGNALS)
     signal_sizes: ClassVar[tuple[int, ...]] = tuple(s for _, s in _SIGNALS)
+    # The Lyapunov functions and the margins only feed the recording: computed per chunk from
+    # the tick's signals (derive_signals), not in the tick. The position error e of the tick is
+    # their one input that is not a signal: returned first by signals(), not recorded.
+    derived_signals: ClassVar[tuple[str, ...]] = ("V_p_potential", "V_att", "barrier_margin")
+    auxiliary_signals: ClassVar[tuple[tuple[str, int], ...]] = (("position_error", 3),)
     GAINS: ClassVar[Mapping[str, Any]] = {
         "A": (40.0, 40.0, 40.0),  # filter gain [1/s] (4.1)
         "B": (30.0, 30.0, 30.0),  # filter gain [1/s] (4.1)
@@ -292,34 +310,17 @@ class HierarchicalBLF(Controller):
             psi_c, psi_c_dot = self._psi_c
         else:
             psi_c, psi_c_dot = yaw_d, yaw_rate_d
-        # 3. virtual control (4.2 / 4.5) and its potential, as _U()
+        # 3. virtual control (4.2 / 4.5), as _U() (its potential: derive_signals)
         kp0, kp1, kp2 = self._kp
         kd0, kd1, kd2 = self._kd
-        kd_b = self._kd_B
         if self._xy_levels:
             lp, ld = self._Lp, self._Ld
-            pe, pv = self._pot_e, self._pot_v
             ux = -lp * th(kp0 * ex / lp) - ld * th(kd0 * vx / ld) + acc_d[0]
             uy = -lp * th(kp1 * ey / lp) - ld * th(kd1 * vy / ld) + acc_d[1]
-            pot_x = pe[0] * log_cosh(kp0 * ex / lp) + pv[0] * log_cosh(kd0 * vx / ld)
-            pot_y = pe[1] * log_cosh(kp1 * ey / lp) + pv[1] * log_cosh(kd1 * vy / ld)
         else:
             ux = -kp0 * th(ex) - kd0 * th(vx) + acc_d[0]
             uy = -kp1 * th(ey) - kd1 * th(vy) + acc_d[1]
-            # log_cosh(x) = |x| + ln(1 + e^(-2|x|)) - ln 2, written out
-            a1, a2, a3, a4 = abs(ex), abs(vx), abs(ey), abs(vy)
-            pot_x = kp0 * (a1 + _log1p(_exp(-2.0 * a1)) - _LN2) + kd_b[0] * (
-                a2 + _log1p(_exp(-2.0 * a2)) - _LN2
-            )
-            pot_y = kp1 * (a3 + _log1p(_exp(-2.0 * a3)) - _LN2) + kd_b[1] * (
-                a4 + _log1p(_exp(-2.0 * a4)) - _LN2
-            )
         uz = -kp2 * th(ez) - kd2 * th(vz) + acc_d[2] + self._g
-        a1, a2 = abs(ez), abs(vz)
-        pot_z = kp2 * (a1 + _log1p(_exp(-2.0 * a1)) - _LN2) + kd_b[2] * (
-            a2 + _log1p(_exp(-2.0 * a2)) - _LN2
-        )
-        pot = pot_x + pot_y + pot_z
         # 4. the guard (4.2): U_z floor, then the tilt limit on the horizontal part
         guard = False
         if self._guard:
@@ -423,14 +424,12 @@ class HierarchicalBLF(Controller):
             forces, _, saturated = allocate(thrust, tx, ty, tz, arm, kappa, f_min, f_max)
             sat = float(saturated)
         self._prev_forces = forces
-        # signals of this tick (before the state update); V_att (5.7)
-        v_att = (
-            0.5 * e_psi * e_psi
-            + 0.5 * math.log(kbp2 / dp if dp > 0 else math.inf)
-            + (0.5 * math.log(kbt2 / dt_ if dt_ > 0 else math.inf))
-            + 0.5 * (ix * oe_p * oe_p + iy * oe_q * oe_q + iz * oe_r * oe_r)
-        )
+        # signals of this tick (before the state update): tick_signals() order, the auxiliary
+        # position error first; V_p_potential, V_att, barrier_margin come from derive_signals
         self._signals = (
+            ex,
+            ey,
+            ez,
             vx,
             vy,
             vz,
@@ -456,10 +455,6 @@ class HierarchicalBLF(Controller):
             tx,
             ty,
             tz,
-            pot,
-            v_att,
-            1.0 - abs(e_phi) / self._kb_phi,
-            1.0 - abs(e_theta) / self._kb_theta,
             r1,
             r2,
             r3,
@@ -500,6 +495,54 @@ class HierarchicalBLF(Controller):
 
     def signals(self) -> tuple[float, ...]:
         return self._signals
+
+    def derive_signals(self, signals: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """V_p_potential (4.4 / 4.5), V_att (5.7) and the barrier margins of a chunk of ticks.
+
+        From the tick's position error e, filter output v, attitude error and rate error, with
+        the expressions the scalar code uses (:meth:`_U`'s potential, :func:`log_cosh`), element
+        by element: numpy for the arithmetic (the same IEEE operations) and math's exp, log1p
+        and log mapped over the rows (numpy's differ from them in the last bit, and the
+        potential's |x| + ln(1 + e^(-2|x|)) - ln 2 cancels near 0: an ulp there is visible).
+        """
+        e, v = signals["position_error"], signals["v"]
+        e_att, oe = signals["attitude_error"], signals["rate_error"]
+        kp, kd, kd_b = self._kp, self._kd, self._kd_B
+        # the arguments of the six log_cosh (x, y, z of e, then of v) and their weights
+        if self._xy_levels:
+            lp, ld = self._Lp, self._Ld
+            pe, pv = self._pot_e, self._pot_v
+            xe = [kp[0] * e[:, 0] / lp, kp[1] * e[:, 1] / lp, e[:, 2]]
+            xv = [kd[0] * v[:, 0] / ld, kd[1] * v[:, 1] / ld, v[:, 2]]
+            we, wv = (pe[0], pe[1], kp[2]), (pv[0], pv[1], kd_b[2])
+        else:
+            xe, xv = [e[:, 0], e[:, 1], e[:, 2]], [v[:, 0], v[:, 1], v[:, 2]]
+            we, wv = kp, kd_b
+        # log_cosh(x) = |x| + ln(1 + e^(-2|x|)) - ln 2, all six rows of arguments in one pass
+        ax = np.abs(np.stack(xe + xv))
+        lc = ax + _mapped(_log1p, _exp, -2.0 * ax) - _LN2
+        pot_x = we[0] * lc[0] + wv[0] * lc[3]
+        pot_y = we[1] * lc[1] + wv[1] * lc[4]
+        pot_z = we[2] * lc[2] + wv[2] * lc[5]
+        e_phi, e_theta, e_psi = e_att[:, 0], e_att[:, 1], e_att[:, 2]
+        kbp2, kbt2 = self._kbp2, self._kbt2
+        dp, dt_ = kbp2 - e_phi * e_phi, kbt2 - e_theta * e_theta
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # ln(kb^2 / (kb^2 - e^2)), +inf once the error is on or past the barrier
+            lp_ = _mapped(math.log, np.where(dp > 0, kbp2 / dp, np.inf))
+            lt_ = _mapped(math.log, np.where(dt_ > 0, kbt2 / dt_, np.inf))
+        ix, iy, iz = self._I
+        oe_p, oe_q, oe_r = oe[:, 0], oe[:, 1], oe[:, 2]
+        v_att = (
+            0.5 * e_psi * e_psi
+            + 0.5 * lp_
+            + (0.5 * lt_)
+            + 0.5 * (ix * oe_p * oe_p + iy * oe_q * oe_q + iz * oe_r * oe_r)
+        )
+        margin = np.column_stack(
+            [1.0 - np.abs(e_phi) / self._kb_phi, 1.0 - np.abs(e_theta) / self._kb_theta]
+        )
+        return {"V_p_potential": pot_x + pot_y + pot_z, "V_att": v_att, "barrier_margin": margin}
 
     def barrier_crossed(self) -> bool:
         return self._crossed
