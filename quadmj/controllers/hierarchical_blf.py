@@ -305,6 +305,7 @@ class HierarchicalBLF(Controller):
         B0, B1, B2 = self._B
         qf = self._qf
         vx, vy, vz = qf[0] + B0 * ex, qf[1] + B1 * ey, qf[2] + B2 * ez
+        tvx, tvy, tvz = th(vx), th(vy), th(vz)  # tanh(v): in U (4.2) and in the filter update
         # the commanded yaw and its rate (5.2), as _commanded()
         if self._yaw_filter:
             psi_c, psi_c_dot = self._psi_c
@@ -318,9 +319,9 @@ class HierarchicalBLF(Controller):
             ux = -lp * th(kp0 * ex / lp) - ld * th(kd0 * vx / ld) + acc_d[0]
             uy = -lp * th(kp1 * ey / lp) - ld * th(kd1 * vy / ld) + acc_d[1]
         else:
-            ux = -kp0 * th(ex) - kd0 * th(vx) + acc_d[0]
-            uy = -kp1 * th(ey) - kd1 * th(vy) + acc_d[1]
-        uz = -kp2 * th(ez) - kd2 * th(vz) + acc_d[2] + self._g
+            ux = -kp0 * th(ex) - kd0 * tvx + acc_d[0]
+            uy = -kp1 * th(ey) - kd1 * tvy + acc_d[1]
+        uz = -kp2 * th(ez) - kd2 * tvz + acc_d[2] + self._g
         # 4. the guard (4.2): U_z floor, then the tilt limit on the horizontal part
         guard = False
         if self._guard:
@@ -464,9 +465,9 @@ class HierarchicalBLF(Controller):
         )
         # 8. state update with the inputs held over [t_k, t_k + h)
         hA0, hA1, hA2 = self._hA
-        qf[0] -= hA0 * th(vx)
-        qf[1] -= hA1 * th(vy)
-        qf[2] -= hA2 * th(vz)
+        qf[0] -= hA0 * tvx
+        qf[1] -= hA1 * tvy
+        qf[2] -= hA2 * tvz
         p11, p12, p21, p22, g1, g2 = self._cf_flat
         x = self._phi_c
         x0 = x[0]
