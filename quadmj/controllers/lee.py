@@ -36,7 +36,6 @@ from typing import Any, ClassVar
 
 from quadmj.allocation import allocate
 from quadmj.controllers.base import Controller, VehicleParams
-from quadmj.rotations import rotation_from_quat
 from quadmj.types import Measurement, Oracle, Reference, Vec3
 
 _SIGNALS = (
@@ -83,59 +82,110 @@ class _Lee(Controller):
         super().__init__(vehicle, gains, period, **kwargs)
         self._velocity: Vec3 = (0.0, 0.0, 0.0)
         self._signals: tuple[float, ...] = ()
+        # The gains and vehicle numbers the tick uses, resolved once (self.gains is read here
+        # only), with the expressions the tick used to evaluate.
+        g, vh = self.gains, vehicle
+        self._kx, self._kv, self._kR, self._kW = g["kx"], g["kv"], g["kR"], g["kW"]
+        self._m, self._mg, self._J = vh.mass, vh.mass * vh.gravity, vh.inertia
+        self._alloc = (vh.arm, vh.kappa, vh.force_min, vh.force_max)
 
     def _velocity_estimate(self, meas: Measurement) -> Vec3:
         return self._velocity
 
     def update(self, meas: Measurement, ref: Reference) -> tuple[float, float, float, float]:
-        g = self.gains
-        vh = self.vehicle
-        m = vh.mass
-        v = self._velocity_estimate(meas)
-        p, pd, vd, ad, jd = meas.position, ref.position, ref.velocity, ref.acceleration, ref.jerk
-        kx, kv = g["kx"], g["kv"]
-        F = tuple(
-            m * (-kx[i] * (p[i] - pd[i]) - kv[i] * (v[i] - vd[i]) + ad[i])
-            + (m * vh.gravity if i == 2 else 0.0)
-            for i in range(3)
-        )
-        R = rotation_from_quat(self.attitude)
-        b3 = (R[0][2], R[1][2], R[2][2])
-        f = _dot(F, b3)
-        b3d = _unit(F)  # type: ignore[arg-type]
-        b1c = (math.cos(ref.yaw), math.sin(ref.yaw), 0.0)
-        b2d = _unit(_cross(b3d, b1c))
-        b1d = _cross(b2d, b3d)
-        # e_R = 0.5 vee(Rd^T R - R^T Rd); with E = Rd^T R: vee(E - E^T) = (E32-E23,E13-E31,E21-E12)
-        cols = ((R[0][0], R[1][0], R[2][0]), (R[0][1], R[1][1], R[2][1]), b3)
-        E = [[_dot(bd, c) for c in cols] for bd in (b1d, b2d, b3d)]
-        eR = (0.5 * (E[2][1] - E[1][2]), 0.5 * (E[0][2] - E[2][0]), 0.5 * (E[1][0] - E[0][1]))
-        fd = max(_dot(F, b3d), 1e-6)
+        """One tick of the law (module docstring), written out component by component with the
+        expressions of ``_dot``/``_cross``/``_unit``/``rotation_from_quat`` (this runs every
+        tick; the helper calls and tuples cost more than the arithmetic)."""
+        sqrt = math.sqrt
+        m, mg = self._m, self._mg
+        v0, v1, v2 = v = self._velocity_estimate(meas)
+        p = meas.position
+        pd, vd, ad, jd, yaw_d, yaw_rate_d = ref
+        kx0, kx1, kx2 = self._kx
+        kv0, kv1, kv2 = self._kv
+        # F = m (-kx e_x - kv e_v + a_d) + m g e3
+        F0 = m * (-kx0 * (p[0] - pd[0]) - kv0 * (v0 - vd[0]) + ad[0]) + 0.0
+        F1 = m * (-kx1 * (p[1] - pd[1]) - kv1 * (v1 - vd[1]) + ad[1]) + 0.0
+        F2 = m * (-kx2 * (p[2] - pd[2]) - kv2 * (v2 - vd[2]) + ad[2]) + mg
+        # R = rotation_from_quat(attitude) (rows)
+        w, x, y, z = self.attitude
+        R00, R01, R02 = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+        R10, R11, R12 = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+        R20, R21, R22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+        f = F0 * R02 + F1 * R12 + F2 * R22  # F . R e3
+        n = sqrt(F0 * F0 + F1 * F1 + F2 * F2)
+        b3d0, b3d1, b3d2 = F0 / n, F1 / n, F2 / n  # b3d = F / |F|
+        c0, c1 = math.cos(yaw_d), math.sin(yaw_d)  # b1c = (c0, c1, 0)
+        a0 = b3d1 * 0.0 - b3d2 * c1  # b3d x b1c
+        a1 = b3d2 * c0 - b3d0 * 0.0
+        a2 = b3d0 * c1 - b3d1 * c0
+        n = sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        b2d0, b2d1, b2d2 = a0 / n, a1 / n, a2 / n
+        b1d0 = b2d1 * b3d2 - b2d2 * b3d1  # b1d = b2d x b3d
+        b1d1 = b2d2 * b3d0 - b2d0 * b3d2
+        b1d2 = b2d0 * b3d1 - b2d1 * b3d0
+        # e_R = 0.5 vee(Rd^T R - R^T Rd); with E = Rd^T R: vee(E - E^T) = (E21-E12,E02-E20,E10-E01)
+        E00 = b1d0 * R00 + b1d1 * R10 + b1d2 * R20
+        E01 = b1d0 * R01 + b1d1 * R11 + b1d2 * R21
+        E02 = b1d0 * R02 + b1d1 * R12 + b1d2 * R22
+        E10 = b2d0 * R00 + b2d1 * R10 + b2d2 * R20
+        E11 = b2d0 * R01 + b2d1 * R11 + b2d2 * R21
+        E12 = b2d0 * R02 + b2d1 * R12 + b2d2 * R22
+        E20 = b3d0 * R00 + b3d1 * R10 + b3d2 * R20
+        E21 = b3d0 * R01 + b3d1 * R11 + b3d2 * R21
+        E22 = b3d0 * R02 + b3d1 * R12 + b3d2 * R22
+        eR0, eR1, eR2 = 0.5 * (E21 - E12), 0.5 * (E02 - E20), 0.5 * (E10 - E01)
+        fd = F0 * b3d0 + F1 * b3d1 + F2 * b3d2
+        fd = 1e-6 if fd < 1e-6 else fd  # max(F . b3d, 1e-6)
         hj = m / fd
-        jb = _dot(jd, b3d)
-        hv = (hj * (jd[0] - jb * b3d[0]), hj * (jd[1] - jb * b3d[1]), hj * (jd[2] - jb * b3d[2]))
-        wd_d = (-_dot(hv, b2d), _dot(hv, b1d), ref.yaw_rate * b3d[2])
+        jb = jd[0] * b3d0 + jd[1] * b3d1 + jd[2] * b3d2
+        h0, h1, h2 = hj * (jd[0] - jb * b3d0), hj * (jd[1] - jb * b3d1), hj * (jd[2] - jb * b3d2)
+        # Omega_d = (-h . b2d, h . b1d, psi_d_dot b3d . e3)
+        wdd0 = -(h0 * b2d0 + h1 * b2d1 + h2 * b2d2)
+        wdd1 = h0 * b1d0 + h1 * b1d1 + h2 * b1d2
+        wdd2 = yaw_rate_d * b3d2
         # R^T Rd Omega_d = E^T Omega_d
-        wd0, wd1, wd2 = (
-            E[0][i] * wd_d[0] + E[1][i] * wd_d[1] + E[2][i] * wd_d[2] for i in range(3)
+        wd0 = E00 * wdd0 + E10 * wdd1 + E20 * wdd2
+        wd1 = E01 * wdd0 + E11 * wdd1 + E21 * wdd2
+        wd2 = E02 * wdd0 + E12 * wdd1 + E22 * wdd2
+        om0, om1, om2 = self.rate
+        eW0, eW1, eW2 = om0 - wd0, om1 - wd1, om2 - wd2
+        J0, J1, J2 = self._J
+        Jw0, Jw1, Jw2 = J0 * om0, J1 * om1, J2 * om2
+        # M = -kR e_R - kW e_W + Omega x J Omega - J (Omega x R^T Rd Omega_d)
+        kR0, kR1, kR2 = self._kR
+        kW0, kW1, kW2 = self._kW
+        M0 = -kR0 * eR0 - kW0 * eW0 + (om1 * Jw2 - om2 * Jw1) - J0 * (om1 * wd2 - om2 * wd1)
+        M1 = -kR1 * eR1 - kW1 * eW1 + (om2 * Jw0 - om0 * Jw2) - J1 * (om2 * wd0 - om0 * wd2)
+        M2 = -kR2 * eR2 - kW2 * eW2 + (om0 * Jw1 - om1 * Jw0) - J2 * (om0 * wd1 - om1 * wd0)
+        forces, raw, sat = allocate(f, M0, M1, M2, *self._alloc)
+        # Z-Y-X Euler angles of Rd = [b1d b2d b3d] (columns)
+        r20 = b1d2 if b1d2 < 1.0 else 1.0  # max(-1.0, min(1.0, Rd20))
+        r20 = r20 if r20 > -1.0 else -1.0
+        phi_d = math.atan2(b2d2, b3d2)
+        theta_d = -math.asin(r20)
+        psi_d = math.atan2(b1d1, b1d0)
+        self._signals = (
+            *v,
+            F0,
+            F1,
+            F2,
+            phi_d,
+            theta_d,
+            psi_d,
+            eR0,
+            eR1,
+            eR2,
+            eW0,
+            eW1,
+            eW2,
+            f,
+            M0,
+            M1,
+            M2,
+            *raw,
+            float(sat),
         )
-        wd = (wd0, wd1, wd2)
-        om = self.rate
-        eW = (om[0] - wd[0], om[1] - wd[1], om[2] - wd[2])
-        J = vh.inertia
-        Jw = (J[0] * om[0], J[1] * om[1], J[2] * om[2])
-        gyr = _cross(om, Jw)
-        ow = _cross(om, wd)  # Omega^ (R^T Rd Omega_d)
-        kR, kW = g["kR"], g["kW"]
-        M = tuple(-kR[i] * eR[i] - kW[i] * eW[i] + gyr[i] - J[i] * ow[i] for i in range(3))
-        forces, raw, sat = allocate(
-            f, M[0], M[1], M[2], vh.arm, vh.kappa, vh.force_min, vh.force_max
-        )
-        Rd = ((b1d[0], b2d[0], b3d[0]), (b1d[1], b2d[1], b3d[1]), (b1d[2], b2d[2], b3d[2]))
-        phi_d = math.atan2(Rd[2][1], Rd[2][2])
-        theta_d = -math.asin(max(-1.0, min(1.0, Rd[2][0])))
-        psi_d = math.atan2(Rd[1][0], Rd[0][0])
-        self._signals = (*v, *F, phi_d, theta_d, psi_d, *eR, *eW, f, *M, *raw, float(sat))
         return forces
 
     def signals(self) -> tuple[float, ...]:
