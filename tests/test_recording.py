@@ -639,3 +639,39 @@ def test_partial_and_nan_chunks_round_trip_bit_exact(tmp_path):
     back = read_recording(path)
     for key, value in series.items():
         np.testing.assert_array_equal(back.series[key].view(np.uint64), value.view(np.uint64))
+
+
+def test_each_write_goes_to_rerun_in_one_send_chunks_call(tmp_path, model, monkeypatch):
+    # the rows of a write (series, helper plots, 3D scene) are one batch of chunks: one wake-up
+    # of rerun's batcher instead of one per entity; the file holds the same data
+    import rerun as rr
+
+    calls: list[list[str]] = []
+    original = rr.RecordingStream.send_chunks
+
+    def spy(self, chunks):
+        chunks = list(chunks)
+        calls.append([c.entity_path for c in chunks])
+        return original(self, chunks)
+
+    monkeypatch.setattr(rr.RecordingStream, "send_chunks", spy)
+    episode = make_episode(2500)
+    path = tmp_path / "batched.rrd"
+    write_recording(path, episode, model)  # chunks of CHUNK_ROWS = 4096: one write
+    assert len(calls) == 1
+    sent = set(calls[0])
+    assert {f"/{k}" for k in episode.series} <= sent
+    assert {"/world/quadrotor", "/world/quadrotor/thrust", "/derived/position/x"} <= sent
+    back = read_recording(path)
+    for key, value in episode.series.items():
+        np.testing.assert_array_equal(bits(back.series[key]), bits(value))
+
+
+def test_an_empty_chunk_batch_sends_nothing():
+    from quadmj.recording._format import ChunkBatch
+
+    class Rec:
+        def send_chunks(self, chunks):
+            raise AssertionError("nothing to send")
+
+    ChunkBatch(Rec()).send()  # type: ignore[arg-type]

@@ -7,12 +7,13 @@ import functools
 import math
 import re
 import uuid
-from collections.abc import Mapping
-from typing import Any, TypeGuard
+from collections.abc import Iterable, Mapping
+from typing import Any, Protocol, TypeGuard
 
 import numpy as np
 import pyarrow as pa
 import rerun as rr
+from rerun.chunk import Chunk
 
 APPLICATION_ID = "quadmj"
 """Rerun application id of every quadmj recording (the viewer groups recordings by it)."""
@@ -68,6 +69,39 @@ def scalar_column(values: np.ndarray) -> rr.ComponentColumn:
         rr.components.ScalarBatch(flat),
         offsets=_list_offsets(rows, width),
     )
+
+
+class ColumnSender(Protocol):
+    """What the writers send columns to: a ``rr.RecordingStream`` or a :class:`ChunkBatch`."""
+
+    def send_columns(
+        self, entity_path: str, indexes: Iterable[Any], columns: Iterable[Any]
+    ) -> None: ...
+
+
+class ChunkBatch:
+    """``send_columns`` calls collected as chunks and sent to ``rec`` in one ``send_chunks``.
+
+    Each ``send_columns`` wakes Rerun's batcher thread: a chunk of rows of a run's ~55 entities
+    sent one call at a time cost the run's thread about 0.4 us per physics step in system calls
+    (futex wake-ups). The chunks are the ones ``send_columns`` would make
+    (``rr.chunk.Chunk.from_columns`` mirrors it), in the same order.
+    """
+
+    def __init__(self, rec: rr.RecordingStream) -> None:
+        self.rec = rec
+        self.chunks: list[Chunk] = []
+
+    def send_columns(
+        self, entity_path: str, indexes: Iterable[Any], columns: Iterable[Any]
+    ) -> None:
+        self.chunks.append(Chunk.from_columns(entity_path, indexes=indexes, columns=columns))
+
+    def send(self) -> None:
+        """Sends the collected chunks (raises RuntimeError when the stream cannot take them)."""
+        if self.chunks:
+            chunks, self.chunks = self.chunks, []
+            self.rec.send_chunks(chunks)
 
 
 def _barrier_bounds(meta: Mapping[str, Any]) -> dict[str, float]:

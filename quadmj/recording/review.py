@@ -36,7 +36,13 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from quadmj.recording._format import TIMELINE, _nanoseconds, _rotor_speed_limits, scalar_column
+from quadmj.recording._format import (
+    TIMELINE,
+    ColumnSender,
+    _nanoseconds,
+    _rotor_speed_limits,
+    scalar_column,
+)
 from quadmj.recording.events import Event, scenario_events
 from quadmj.recording.style import (
     ACTUAL_COLOR,
@@ -211,7 +217,7 @@ class ReviewWriter:
 
     def add(
         self,
-        rec: rr.RecordingStream,
+        rec: ColumnSender,
         start_row: int,
         t: np.ndarray,
         series: Mapping[str, np.ndarray],

@@ -15,6 +15,7 @@ from quadmj.recording._format import (
     _THRUST_PROPERTY,
     POSE_RATE_HZ,
     TIMELINE,
+    ColumnSender,
     _arrow_scalar,
     _nanoseconds,
     _safe_name,
@@ -256,12 +257,19 @@ class SceneWriter:
                     static=True,
                 )
 
-    def write(self, rows: np.ndarray, t: np.ndarray, series: Mapping[str, np.ndarray]) -> None:
-        """Rows with global indices ``rows`` (increasing), their times and series."""
+    def write(
+        self,
+        rows: np.ndarray,
+        t: np.ndarray,
+        series: Mapping[str, np.ndarray],
+        out: ColumnSender | None = None,
+    ) -> None:
+        """Rows with global indices ``rows`` (increasing), their times and series; the columns
+        go to ``out`` (default: the recording stream)."""
         if rows.size == 0:
             return
         sel = np.nonzero(rows % self.stride == 0)[0]
-        self._send(sel, t, series)
+        self._send(sel, t, series, out)
         self.last = (int(rows[-1]), t[-1:].copy(), {k: v[-1:].copy() for k, v in series.items()})
 
     def close(self) -> None:
@@ -283,8 +291,15 @@ class SceneWriter:
                 _THRUST_PROPERTY, rr.AnyValues(metres_per_newton=_arrow_scalar(self.scale))
             )
 
-    def _send(self, sel: np.ndarray, t: np.ndarray, series: Mapping[str, np.ndarray]) -> None:
-        rec, v = self.rec, self.v
+    def _send(
+        self,
+        sel: np.ndarray,
+        t: np.ndarray,
+        series: Mapping[str, np.ndarray],
+        out: ColumnSender | None = None,
+    ) -> None:
+        rec: ColumnSender = self.rec if out is None else out
+        v = self.v
         if sel.size == 0:
             return
         if self.ref_key is not None:  # the desired path has its own finite filter

@@ -25,6 +25,7 @@ from quadmj.recording._format import (
     _THRUST_PROPERTY,
     APPLICATION_ID,
     TIMELINE,
+    ChunkBatch,
     _arrow_scalar,
     _nanoseconds,
     _safe_name,
@@ -254,17 +255,20 @@ class RecordingWriter:
         # buffer): the Arrow values of its column, and what the helper plots, the review sample
         # (extents over every row) and the 3D scene read, which is faster on contiguous memory.
         dense = dict(series)
+        # the chunks of these rows (series, helper plots, 3D scene) go to Rerun in one call
+        batch = ChunkBatch(rec)
+        for key in self.shapes:
+            arr = np.ascontiguousarray(series[key], dtype=np.float64)
+            dense[key] = arr
+            batch.send_columns(
+                key, indexes=[times], columns=_scalar_columns(arr.reshape(arr.shape[0], -1))
+            )
+        self.review.add(batch, int(rows[0]), t, dense)
+        self.scene.write(rows, t, dense, batch)
         try:
-            for key in self.shapes:
-                arr = np.ascontiguousarray(series[key], dtype=np.float64)
-                dense[key] = arr
-                rec.send_columns(
-                    key, indexes=[times], columns=_scalar_columns(arr.reshape(arr.shape[0], -1))
-                )
+            batch.send()
         except RuntimeError as exc:
             raise _write_error(self.path, exc) from exc
-        self.review.add(rec, int(rows[0]), t, dense)
-        self.scene.write(rows, t, dense)
         self.last_sent = int(rows[-1])
 
     def close(self, meta: Mapping[str, Any]) -> None:
