@@ -8,7 +8,7 @@ list of entities, the blueprint and the recording properties.
 What is stored, and how exactly:
 
 * Every ``episode.series[key]`` becomes the entity ``key`` holding ``rr.Scalars`` (float64, one
-  row per physics step, one instance per column), written in one columnar ``send_columns`` call.
+  row per physics step, one instance per column), written columnar (one chunk per 4096 rows).
   The values round-trip bit-exactly.
 * Time is the duration timeline ``sim_time``. Rerun stores durations as int64 **nanoseconds**;
   ``t`` is rounded to the nearest nanosecond on write and divided by 1e9 on read, so the

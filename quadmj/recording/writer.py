@@ -49,7 +49,7 @@ def recording_id_for(name: str, seed: Any) -> str:
 
 
 CHUNK_ROWS = 4096
-"""Rows per ``send_columns`` call when :func:`write_recording` writes an in-memory episode."""
+"""Rows per :meth:`RecordingWriter.write` when :func:`write_recording` writes an episode."""
 
 
 def temporary_path(path: Path) -> Path:
@@ -144,8 +144,9 @@ class RecordingWriter:
 
     The file holds what :func:`write_recording` of the whole episode would (see the package
     docstring); only the chunking of the data inside the file differs. Memory stays bounded:
-    each chunk goes to the file with one ``send_columns`` per series; only the 3D paths (one
-    point per pose, :data:`~quadmj.recording.POSE_RATE_HZ`) and the last row are kept.
+    each chunk of rows goes to Rerun at once (one ``send_chunks`` of a chunk per series, helper
+    plot and scene entity); only the 3D paths (one point per pose,
+    :data:`~quadmj.recording.POSE_RATE_HZ`), the review sample and the last row are kept.
 
     Args:
       path: the file to write (the caller renames it into place: see :mod:`quadmj.outputs`).
