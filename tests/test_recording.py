@@ -675,3 +675,42 @@ def test_an_empty_chunk_batch_sends_nothing():
             raise AssertionError("nothing to send")
 
     ChunkBatch(Rec()).send()  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("batch_rows", [1, 7, 16, 1000])
+def test_gathered_rows_round_trip_bit_exact(tmp_path, model, monkeypatch, batch_rows):
+    # the streaming writer gathers the series' rows up to BATCH_ROWS before sending them: writes
+    # straddling the batch, larger than it, a one-row write and the close's partial batch
+    import rerun as rr
+
+    import quadmj.recording.writer as writer_module
+    from quadmj.recording.writer import RecordingWriter
+
+    monkeypatch.setattr(writer_module, "BATCH_ROWS", batch_rows)
+    sends: list[int] = []
+    original = rr.RecordingStream.send_chunks
+
+    def spy(self, chunks):
+        chunks = list(chunks)
+        sends.append(len(chunks))
+        return original(self, chunks)
+
+    monkeypatch.setattr(rr.RecordingStream, "send_chunks", spy)
+    episode = make_episode(60)
+    episode.series["truth/velocity"][13] = [np.nan, np.inf, -0.0]
+    shapes = {k: v.shape[1:] for k, v in episode.series.items()}
+    path = tmp_path / f"gathered{batch_rows}.rrd"
+    writer = RecordingWriter(path, "gathered", episode.meta, shapes, model)
+    for start, stop in [(0, 5), (5, 6), (6, 30), (30, 41), (41, 60)]:
+        part = {k: v[start:stop] for k, v in episode.series.items()}
+        writer.write(start, episode.t[start:stop], part)
+    writer.close(episode.meta)
+    assert sum(sends) > 0 and len(sends) <= 5
+    back = read_recording(path)
+    np.testing.assert_allclose(back.t, episode.t, atol=1e-9)
+    for key, value in episode.series.items():
+        np.testing.assert_array_equal(bits(back.series[key]), bits(value))
+    chunks = chunks_by_entity(path)
+    # writes of 5, 1, 24, 11 and 19 rows: a write that does not fit sends the gathered rows first
+    expected = {1: 5, 7: 4, 16: 4, 1000: 1}[batch_rows]
+    assert len([c for c in chunks["truth/position"] if not c.is_static]) == expected

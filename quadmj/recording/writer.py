@@ -52,6 +52,13 @@ CHUNK_ROWS = 4096
 """Rows per :meth:`RecordingWriter.write` when :func:`write_recording` writes an episode."""
 
 
+BATCH_ROWS = 4 * CHUNK_ROWS
+"""Rows of each series the streaming writer gathers before sending them as one Rerun chunk
+(~16 MB for the paper scenario's 119 columns). Rerun's cost per chunk (the main thread's call,
+its encoding thread's per-chunk work) is paid 4x less often than with the run loop's 4096-row
+chunks; with a live viewer every chunk of rows is sent as it comes."""
+
+
 def temporary_path(path: Path) -> Path:
     """A unique temporary name beside ``path`` (``.<name>.<pid>.<uuid>.tmp``): concurrent
     writers of the same destination never share a file, and a reader globbing ``*.rrd`` or
@@ -144,9 +151,10 @@ class RecordingWriter:
 
     The file holds what :func:`write_recording` of the whole episode would (see the package
     docstring); only the chunking of the data inside the file differs. Memory stays bounded:
-    each chunk of rows goes to Rerun at once (one ``send_chunks`` of a chunk per series, helper
-    plot and scene entity); only the 3D paths (one point per pose,
-    :data:`~quadmj.recording.POSE_RATE_HZ`), the review sample and the last row are kept.
+    the series' rows are gathered up to :data:`BATCH_ROWS` and then sent at once with the helper
+    plots' and the scene's chunks of those rows (one ``send_chunks``); besides them only the 3D
+    paths (one point per pose, :data:`~quadmj.recording.POSE_RATE_HZ`), the review sample and the
+    last row are kept.
 
     Args:
       path: the file to write (the caller renames it into place: see :mod:`quadmj.outputs`).
@@ -225,6 +233,13 @@ class RecordingWriter:
         self.rows = 0
         self.t_first: float | None = None
         self.last_sent = -1
+        # the series' rows gathered since the last send (see BATCH_ROWS), and the helper plots'
+        # and the scene's chunks of those rows, sent with them
+        self.batch_rows = 1 if live is not None else BATCH_ROWS
+        self._pending = ChunkBatch(rec)
+        self._buffer: dict[str, np.ndarray] = {}
+        self._buffer_t = np.zeros(0)
+        self._filled = 0
         self.last: tuple[int, np.ndarray, dict[str, np.ndarray]] | None = None
 
     def write(self, start: int, t: np.ndarray, series: Mapping[str, np.ndarray]) -> None:
@@ -251,26 +266,47 @@ class RecordingWriter:
             for key, shape in self.shapes.items():
                 rec.log(key, series_lines(key, int(np.prod(shape)) if shape else 1), static=True)
             self.review.open(rec)
-        times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(t))
+        m = t.shape[0]
+        if self._filled and self._filled + m > self._buffer_t.shape[0]:
+            self._send_gathered()
+        if not self._filled:  # new buffers: rerun still holds the sent ones (zero-copy)
+            size = max(self.batch_rows, m)
+            self._buffer_t = np.empty(size)
+            self._buffer = {k: np.empty((size, *shape)) for k, shape in self.shapes.items()}
+        a, b = self._filled, self._filled + m
+        self._buffer_t[a:b] = t
         # Each series once as C-contiguous float64 (in a run they are column slices of the row
-        # buffer): the Arrow values of its column, and what the helper plots, the review sample
-        # (extents over every row) and the 3D scene read, which is faster on contiguous memory.
+        # buffer), into the gathered rows: the Arrow values of its column, and what the helper
+        # plots, the review sample (extents over every row) and the 3D scene read.
         dense = dict(series)
-        # the chunks of these rows (series, helper plots, 3D scene) go to Rerun in one call
-        batch = ChunkBatch(rec)
         for key in self.shapes:
-            arr = np.ascontiguousarray(series[key], dtype=np.float64)
-            dense[key] = arr
-            batch.send_columns(
-                key, indexes=[times], columns=_scalar_columns(arr.reshape(arr.shape[0], -1))
-            )
-        self.review.add(batch, int(rows[0]), t, dense)
-        self.scene.write(rows, t, dense, batch)
+            rows_ab = self._buffer[key][a:b]
+            rows_ab.reshape(m, -1)[...] = np.asarray(series[key]).reshape(m, -1)
+            dense[key] = rows_ab
+        self._filled = b
+        self.review.add(self._pending, int(rows[0]), t, dense)
+        self.scene.write(rows, t, dense, self._pending)
+        if self._filled >= self.batch_rows:
+            self._send_gathered()
+        self.last_sent = int(rows[-1])
+
+    def _send_gathered(self) -> None:
+        """The gathered rows of every series, one chunk each, with the pending helper-plot and
+        scene chunks: one ``send_chunks`` call."""
+        n = self._filled
+        if n:
+            times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(self._buffer_t[:n]))
+            for key in self.shapes:
+                arr = self._buffer[key][:n]
+                self._pending.send_columns(
+                    key, indexes=[times], columns=_scalar_columns(arr.reshape(n, -1))
+                )
+            self._filled = 0
+            self._buffer = {}
         try:
-            batch.send()
+            self._pending.send()
         except RuntimeError as exc:
             raise _write_error(self.path, exc) from exc
-        self.last_sent = int(rows[-1])
 
     def close(self, meta: Mapping[str, Any]) -> None:
         """Finishes the file: the last row, the constant bounds, the properties of ``meta``."""
@@ -278,6 +314,7 @@ class RecordingWriter:
             if self.last is not None and self.last[0] != self.last_sent:
                 row, t, series = self.last
                 self._send(np.array([row]), t, series)
+            self._send_gathered()
             self.scene.close()
             self.review.close(self.rec, meta)
             _send_properties(self.rec, meta, self.shapes)
