@@ -16,6 +16,13 @@ TWO_PI = 2.0 * math.pi
 
 def wrap_angle(a):
     """Wraps an angle (a float, or elementwise a numpy array) to [-pi, pi)."""
+    if type(a) is np.ndarray and a.size:
+        b = a + math.pi
+        # all of b in [0, 2 pi) (the usual small errors): b % 2 pi is b itself, exactly, so the
+        # (slow) elementwise remainder can be skipped
+        if b.min() >= 0.0 and b.max() < TWO_PI:
+            return b - math.pi
+        return b % TWO_PI - math.pi
     return (a + math.pi) % TWO_PI - math.pi
 
 

@@ -529,3 +529,26 @@ def test_tick_signals_lists_what_signals_returns():
     assert [n for n, _ in c.tick_signals()][:2] == ["position_error", "v"]
     assert not {"V_p_potential", "V_att", "barrier_margin"} & {n for n, _ in c.tick_signals()}
     assert sum(size for _, size in c.tick_signals()) == 35 - 4 + 3
+
+
+def test_wrap_angle_of_arrays_equals_the_remainder_formula_bit_for_bit():
+    """The array fast path (no remainder when everything is already in [-pi, pi)) changes no
+    bit: in range, around the ends, far out of range, non-finite, float32."""
+    from quadmj.rotations import TWO_PI, wrap_angle
+
+    rng = np.random.default_rng(0)
+    ends = [math.pi, -math.pi, np.nextafter(math.pi, 0.0), np.nextafter(-math.pi, -4.0), -0.0]
+    cases = [
+        rng.uniform(-1e-3, 1e-3, (50, 3)),
+        rng.uniform(-math.pi, math.pi, 200),
+        np.array(ends),
+        rng.standard_normal(100) * 20.0,
+        np.array([0.1, np.nan, np.inf]),
+        rng.uniform(-3.0, 3.0, 30).astype(np.float32),
+    ]
+    for a in cases:
+        with np.errstate(invalid="ignore"):  # inf % 2 pi
+            want = (a + math.pi) % TWO_PI - math.pi
+            got = wrap_angle(a)
+        assert got.dtype == want.dtype
+        np.testing.assert_array_equal(got.view(np.uint8), want.view(np.uint8))
