@@ -98,6 +98,10 @@ class AttitudeEstimator:
         "_f",
         "_g",
         "_h",
+        "_hh",
+        "_hkI",
+        "_hkp",
+        "_hkx",
         "_k1",
         "_kI",
         "_kp",
@@ -129,6 +133,10 @@ class AttitudeEstimator:
         self._k1 = settings.k_attitude
         self._kI = settings.k_bias
         self._bmax2 = settings.bias_max * settings.bias_max
+        # products of constants the tick uses, computed once (the same values: h kx e is
+        # (h kx) e as written)
+        self._hkx, self._hkp = self._h * self._kx, self._h * self._kp
+        self._hh, self._hkI = 0.5 * self._h, self._h * self._kI
         zero = (0.0, 0.0, 0.0)
         self.quaternion: Quat = (1.0, 0.0, 0.0, 0.0)
         self.rate: Vec3 = zero
@@ -244,16 +252,17 @@ class AttitudeEstimator:
         r31, r32, r33 = 2.0 * (xz - wy_), 2.0 * (yz + wx_), 1.0 - 2.0 * (xx + yy)
         # 2. TMO over [t_{k-1}, t_k] with the previous innovation e
         ex, ey, ez = self.innovation
-        kp, kv, kx = self._kp, self._kv, self._kx
+        kv = self._kv
+        hkx, hkp = self._hkx, self._hkp  # h kx, h kp
         # xi' = kx e - R_hat (sigma x f): the correction sigma_{k-1}, just applied to R_hat,
         # must not move fW_hat (it rotates R_hat f toward fW_hat, not fW_hat along with it).
         cx = h * (sy * fz - sz * fy)
         cy = h * (sz * fx - sx * fz)
         cz = h * (sx * fy - sy * fx)
         xi0, xi1, xi2 = self._xi
-        xi0 += h * kx * ex - (r11 * cx + r12 * cy + r13 * cz)
-        xi1 += h * kx * ey - (r21 * cx + r22 * cy + r23 * cz)
-        xi2 += h * kx * ez - (r31 * cx + r32 * cy + r33 * cz)
+        xi0 += hkx * ex - (r11 * cx + r12 * cy + r13 * cz)
+        xi1 += hkx * ey - (r21 * cx + r22 * cy + r23 * cz)
+        xi2 += hkx * ez - (r31 * cx + r32 * cy + r33 * cz)
         self._xi = (xi0, xi1, xi2)
         a0 = r11 * fx + r12 * fy + r13 * fz + xi0  # fW_hat at t_k
         a1 = r21 * fx + r22 * fy + r23 * fz + xi1
@@ -272,11 +281,11 @@ class AttitudeEstimator:
         n0 = v0 + h * (m0 + kv * ex)
         n1 = v1 + h * (m1 + kv * ey)
         n2v = v2 + h * (m2 + kv * ez)
-        hh = 0.5 * h
+        hh = self._hh  # h / 2
         p0, p1, p2 = self._p
-        p0 += hh * (v0 + n0) + h * kp * ex
-        p1 += hh * (v1 + n1) + h * kp * ey
-        p2 += hh * (v2 + n2v) + h * kp * ez
+        p0 += hh * (v0 + n0) + hkp * ex
+        p1 += hh * (v1 + n1) + hkp * ey
+        p2 += hh * (v2 + n2v) + hkp * ez
         self._p = (p0, p1, p2)
         self._v = self.velocity = (n0, n1, n2v)
         self.innovation = (pm[0] - p0, pm[1] - p1, pm[2] - p2) if good else (0.0, 0.0, 0.0)
@@ -294,7 +303,7 @@ class AttitudeEstimator:
             sx = sy = sz = 0.0
         self._sig = (sx, sy, sz)
         # 4. bias: b <- Proj(b - h kI sigma) onto the ball |b| <= bias_max
-        hk = h * self._kI
+        hk = self._hkI  # h kI
         bx -= hk * sx
         by -= hk * sy
         bz -= hk * sz

@@ -175,6 +175,8 @@ class HierarchicalBLF(Controller):
         self._ir = vehicle.rotor_inertia
         self._ik = 1.0 / vehicle.thrust_factor
         self._alloc = (vehicle.arm, vehicle.kappa, vehicle.force_min, vehicle.force_max)
+        self._arm2, self._kappa4 = 2.0 * vehicle.arm, 4.0 * vehicle.kappa  # allocate's divisors
+        self._b_alpha = 1 - self._a_alpha
         self._crossed = False
         self._signals: tuple[float, ...] = ()
 
@@ -403,11 +405,12 @@ class HierarchicalBLF(Controller):
         ty = gy + iy * ad_q - ke1 * oe_q - cf * e_theta / dt_
         tz = gz + iz * ad_r - ke2 * oe_r - (cf / ct) * e_psi
         # allocation: M^-1 (T, tau) (6.1), as allocate(); the priority (6.2) when it saturates
-        arm, kappa, f_min, f_max = self._alloc
+        arm2 = self._arm2  # 2 l
         a = 0.25 * thrust
-        fx = tx / (2.0 * arm)
-        fy = ty / (2.0 * arm)
-        fz = tz / (4.0 * kappa)
+        fx = tx / arm2
+        fy = ty / arm2
+        fz = tz / self._kappa4  # 4 kappa
+        arm, kappa, f_min, f_max = self._alloc
         r1, r2, r3, r4 = a - fx + fz, a + fy - fz, a + fx + fz, a - fy - fz
         if (
             r1 >= f_min
@@ -486,12 +489,8 @@ class HierarchicalBLF(Controller):
             ad_ = self._a_dirty
             dx = self._dx
             dx[0], dx[1] = ad_ * dx[0] + (1 - ad_) * phi_d, ad_ * dx[1] + (1 - ad_) * theta_d
-        aa = self._a_alpha
-        self._x_a = (
-            aa * xa0 + (1 - aa) * a_p,
-            aa * xa1 + (1 - aa) * a_q,
-            aa * xa2 + (1 - aa) * a_r,
-        )
+        aa, ba = self._a_alpha, self._b_alpha  # ba = 1 - aa
+        self._x_a = (aa * xa0 + ba * a_p, aa * xa1 + ba * a_q, aa * xa2 + ba * a_r)
         return forces
 
     def signals(self) -> tuple[float, ...]:
