@@ -67,10 +67,12 @@ CHROMIUM_FLAGS = [
     "--enable-unsafe-swiftshader",
     "--ignore-gpu-blocklist",
 ]
-# The README's pictures: the paper scenario and the roll recovery, default view and two tabs each.
+# The README's pictures: the paper scenario and the roll recovery, default view and two tabs each,
+# and the onboard estimator converging from a misaligned start.
 DEFAULT_SHOTS = {
     "hover_yaw": ["filter", "attitude", "rotors"],
     "roll_0p2": ["attitude", "limits"],
+    "misalignment": ["estimator"],
 }
 
 # The viewer tries to reach the internet (fonts, version check): on an offline machine those
