@@ -320,8 +320,15 @@ class AttitudeEstimator:
 # Array helpers for the recording and the metrics (numpy; never in the per-tick path)
 
 
-def euler_array(q):
-    """Z-Y-X Euler angles (N, 3) of unit quaternions (N, 4) w x y z (as euler_from_quat)."""
+def euler_array(q, *, exact: bool = False):
+    """Z-Y-X Euler angles (N, 3) of unit quaternions (N, 4) w x y z (as euler_from_quat).
+
+    The products and sums are numpy's, the same IEEE operations as the scalar
+    :func:`~quadmj.rotations.euler_from_quat`. ``exact``: the ``atan2``/``asin`` are :mod:`math`'s
+    mapped over the rows, so that each row is bit for bit the scalar function's (numpy's
+    vectorised ones differ from them in the last bit on some CPUs, e.g. with AVX-512); about
+    6x slower than numpy's, which the default uses.
+    """
     import numpy as np
 
     q = np.asarray(q, dtype=float).reshape(-1, 4)
@@ -331,7 +338,14 @@ def euler_array(q):
     r33 = 1.0 - 2.0 * (x * x + y * y)
     r21 = 2.0 * (x * y + w * z)
     r11 = 1.0 - 2.0 * (y * y + z * z)
-    return np.column_stack([np.arctan2(r32, r33), -np.arcsin(r31), np.arctan2(r21, r11)])
+    if not exact:
+        return np.column_stack([np.arctan2(r32, r33), -np.arcsin(r31), np.arctan2(r21, r11)])
+    out = np.empty((q.shape[0], 3))
+    out[:, 0] = list(map(math.atan2, r32.tolist(), r33.tolist()))
+    out[:, 1] = list(map(math.asin, r31.tolist()))
+    np.negative(out[:, 1], out=out[:, 1])
+    out[:, 2] = list(map(math.atan2, r21.tolist(), r11.tolist()))
+    return out
 
 
 def estimate_errors(true_quat, est_quat, true_bias, est_bias):

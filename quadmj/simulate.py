@@ -37,7 +37,7 @@ from quadmj.controllers.base import Controller, VehicleParams
 from quadmj.disturbances import build_disturbances
 from quadmj.episode import Episode
 from quadmj.errors import ConfigError, InitialStateError
-from quadmj.estimation import estimate_errors
+from quadmj.estimation import estimate_errors, euler_array
 from quadmj.metrics import OnlineMetrics, evaluate_thresholds
 from quadmj.outputs import RunInterrupted
 from quadmj.plant import Plant, apply_overrides, load_spec, mujoco_warnings, vehicle_params
@@ -709,27 +709,6 @@ _ROW_LAYOUT: tuple[tuple[str, int], ...] = (
 _ROW_WIDTH = sum(k for _, k in _ROW_LAYOUT)
 
 
-def _euler_rows(q: np.ndarray) -> np.ndarray:
-    """:func:`~quadmj.rotations.euler_from_quat` of each row of q (n, 4), bit for bit.
-
-    The products and sums are numpy's (the same IEEE operations as the scalar code); the
-    ``atan2``/``asin`` are :mod:`math`'s, mapped over the rows, because numpy's vectorised ones
-    differ from them in the last bit (``quadmj.estimation.euler_array`` is the all-numpy one).
-    """
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    r31 = np.clip(2.0 * (x * z - w * y), -1.0, 1.0)
-    r32 = 2.0 * (y * z + w * x)
-    r33 = 1.0 - 2.0 * (x * x + y * y)
-    r21 = 2.0 * (x * y + w * z)
-    r11 = 1.0 - 2.0 * (y * y + z * z)
-    out = np.empty((q.shape[0], 3))
-    out[:, 0] = list(map(math.atan2, r32.tolist(), r33.tolist()))
-    out[:, 1] = list(map(math.asin, r31.tolist()))
-    np.negative(out[:, 1], out=out[:, 1])
-    out[:, 2] = list(map(math.atan2, r21.tolist(), r11.tolist()))
-    return out
-
-
 def _chunk_series(setup: Setup, rows: np.ndarray, start: int = 0) -> dict[str, np.ndarray]:
     """The episode series of a chunk of the row buffer (n rows of ``_ROW_LAYOUT`` + signals),
     derived series included; ``start``: the episode row of the chunk's first row. Row by row,
@@ -744,7 +723,8 @@ def _chunk_series(setup: Setup, rows: np.ndarray, start: int = 0) -> dict[str, n
         c += k
     # The series in their documented order (quadmj.episode), derived ones in between.
     s: dict[str, np.ndarray] = {key: col[key] for key, _ in _ROW_LAYOUT[:4]}  # truth/...
-    s["truth/euler"] = _euler_rows(col["truth/quaternion"])
+    # bit for bit euler_from_quat of each row (the controller's own conversion)
+    s["truth/euler"] = euler_array(col["truth/quaternion"], exact=True)
     for key, _ in _ROW_LAYOUT[4:11]:  # reference/... and measurement/...
         s[key] = col[key]
     s["error/position"] = s["truth/position"] - s["reference/position"]

@@ -353,3 +353,24 @@ def test_aligned_start_is_exactly_the_alignment_even_at_gimbal_lock():
     est = AttitudeEstimator(EstimatorSettings(), H, G)
     est.reset(Measurement(0.0, (0, 0, 1), (0, 0, G), (0, 0, 0)), q)
     assert np.allclose(_R(est.quaternion), _R(q), atol=1e-15)
+
+
+def test_euler_array_exact_is_the_scalar_conversion_bit_for_bit():
+    """``euler_array(q, exact=True)`` (the recording's truth/euler) is euler_from_quat of each
+    row to the bit, gimbal lock and non-unit rounding included; the default numpy one agrees to
+    round-off."""
+    from quadmj.estimation import euler_array
+    from quadmj.rotations import euler_from_quat, quat_from_euler
+
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(2000, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    special = [quat_from_euler(0.3, s * np.pi / 2, -1.0) for s in (-1, 1)]  # gimbal lock
+    special += [(1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), (1.0 + 1e-15, 0.0, 0.0, 0.0)]
+    q = np.vstack([q, np.array(special)])
+    want = np.array([euler_from_quat(row) for row in q.tolist()])
+    got = euler_array(q, exact=True)
+    assert got.dtype == np.float64 and got.shape == (len(q), 3)
+    assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
+    np.testing.assert_allclose(euler_array(q), want, rtol=0, atol=1e-12)
+    assert euler_array(np.zeros((0, 4)), exact=True).shape == (0, 3)
