@@ -112,8 +112,8 @@ def second_order_zoh(
     m[1, 0] = -w * w * h
     m[1, 1] = -2.0 * zeta * w * h
     m[1, 2] = w * w * h
-    e = expm(m)
-    return (e[0, 0], e[0, 1], e[1, 0], e[1, 1]), (e[0, 2], e[1, 2])
+    e = expm(m).tolist()  # Python floats: numpy scalars make every product of a tick ~10x slower
+    return (e[0][0], e[0][1], e[1][0], e[1][1]), (e[0][2], e[1][2])
 
 
 _LN2 = math.log(2.0)

@@ -125,6 +125,8 @@ def test_euler_kinematics_matrix_against_a_numerical_derivative():
 
 def test_command_filter_discretisation_matches_the_continuous_step_response():
     (p11, p12, p21, p22), (g1, g2) = second_order_zoh(80.0, 0.5, 0.001)
+    # plain floats (as annotated): the controllers' per-tick products on numpy scalars cost ~10x
+    assert all(type(c) is float for c in (p11, p12, p21, p22, g1, g2))
     x = np.zeros(2)
     for _ in range(20):
         x = np.array([p11 * x[0] + p12 * x[1] + g1, p21 * x[0] + p22 * x[1] + g2])

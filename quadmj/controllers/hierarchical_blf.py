@@ -141,12 +141,12 @@ class HierarchicalBLF(Controller):
         self._I = vehicle.inertia
         self._uz_min = g["uz_min_fraction"] * vehicle.gravity
         self._tan_tilt = math.tan(g["tilt_max"])
-        self._cf_zoh = second_order_zoh(g["w_cf"], g["z_cf"], h)
-        self._psi_zoh = second_order_zoh(g["w_psi"], g["z_psi"], h)
-        # the same, flat (Phi11, Phi12, Phi21, Phi22, Gam1, Gam2), as Python floats: the same
-        # float64 values, but numpy scalars would make every tick's filter arithmetic 10x slower
-        self._cf_flat = tuple(float(c) for c in (*self._cf_zoh[0], *self._cf_zoh[1]))
-        self._psi_flat = tuple(float(c) for c in (*self._psi_zoh[0], *self._psi_zoh[1]))
+        # the command filter's and the yaw prefilter's ZOH, flat: (Phi11, Phi12, Phi21, Phi22,
+        # Gam1, Gam2)
+        transition, gain = second_order_zoh(g["w_cf"], g["z_cf"], h)
+        self._cf_zoh = (*transition, *gain)
+        transition, gain = second_order_zoh(g["w_psi"], g["z_psi"], h)
+        self._psi_zoh = (*transition, *gain)
         self._a_alpha = math.exp(-g["w_a"] * h)
         self._a_dirty = math.exp(-g["w_dd"] * h)
         # The gains and vehicle numbers the tick uses, resolved once (self.gains is read here only;
@@ -471,14 +471,14 @@ class HierarchicalBLF(Controller):
         qf[0] -= hA0 * tvx
         qf[1] -= hA1 * tvy
         qf[2] -= hA2 * tvz
-        p11, p12, p21, p22, g1, g2 = self._cf_flat
+        p11, p12, p21, p22, g1, g2 = self._cf_zoh
         x = self._phi_c
         x0 = x[0]
         x[0], x[1] = p11 * x0 + p12 * x[1] + g1 * phi_d, p21 * x0 + p22 * x[1] + g2 * phi_d
         x = self._theta_c
         x0 = x[0]
         x[0], x[1] = p11 * x0 + p12 * x[1] + g1 * theta_d, p21 * x0 + p22 * x[1] + g2 * theta_d
-        p11, p12, p21, p22, g1, g2 = self._psi_flat
+        p11, p12, p21, p22, g1, g2 = self._psi_zoh
         x = self._psi_c
         x0 = x[0]
         # Filter the yaw reference on the branch nearest the filter state, so that a heading that
