@@ -314,24 +314,18 @@ class Sink(Protocol):
 
 
 class EpisodeSink:
-    """Keeps every chunk, to assemble the in-memory :class:`Episode` at the end.
+    """Keeps every row of a run, to assemble the in-memory :class:`Episode` at the end.
 
     Args:
-      rows: the episode's length, when known (the run's step count): each series is then
-        copied once, into an array of that length allocated at its first chunk, instead of kept
-        chunk by chunk and concatenated at the end (one copy of the episode fewer).
+      rows: the episode's length (the run's step count): each series is copied once, into an
+        array of that length allocated at its first chunk (an early stop fills fewer rows).
     """
 
-    def __init__(self, rows: int | None = None) -> None:
-        self.parts: dict[str, list[np.ndarray]] = {}
+    def __init__(self, rows: int) -> None:
         self._rows = rows
         self._full: dict[str, np.ndarray] = {}
 
     def write(self, start: int, t: np.ndarray, series: Mapping[str, np.ndarray]) -> None:
-        if self._rows is None:
-            for key, value in series.items():
-                self.parts.setdefault(key, []).append(np.array(value))
-            return
         stop = start + t.shape[0]
         full = self._full
         for key, value in series.items():
@@ -343,12 +337,10 @@ class EpisodeSink:
 
     def episode(self, name: str, n: int, dt: float, empty: Mapping[str, np.ndarray], meta):
         t = np.arange(n, dtype=float) * dt
-        if self._full:  # an early stop keeps only its n rows (a copy, to free the rest)
-            series = {k: v if v.shape[0] == n else v[:n].copy() for k, v in self._full.items()}
-            return Episode(name, t, series, meta)
-        if not self.parts:
+        if not self._full:
             return Episode(name, t, dict(empty), meta)
-        series = {k: v[0] if len(v) == 1 else np.concatenate(v) for k, v in self.parts.items()}
+        # an early stop keeps only its n rows (a copy, to free the rest)
+        series = {k: v if v.shape[0] == n else v[:n].copy() for k, v in self._full.items()}
         return Episode(name, t, series, meta)
 
 
