@@ -48,6 +48,7 @@ __all__ = [
     "classify",
     "command",
     "debug_requested",
+    "parse_args",
     "report",
 ]
 
@@ -70,6 +71,18 @@ def add_debug_flag(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help=f"show the traceback of a failure (also: {DEBUG_ENV}=1)",
     )
+
+
+def parse_args(
+    parser: argparse.ArgumentParser, argv: Sequence[str] | None
+) -> argparse.Namespace | int:
+    """``parser.parse_args(argv)``, with argparse's own exit returned as the exit code instead of
+    raised: 0 after ``--help``/``--version``, 2 after a usage error (its message already printed).
+    A command's ``main`` returns it as is (``if isinstance(args, int): return args``)."""
+    try:
+        return parser.parse_args(argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
 
 
 def debug_requested(argv: Sequence[str] | None = None) -> bool:

@@ -743,10 +743,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     raw = list(sys.argv[1:] if argv is None else argv)
-    try:
-        args = parser.parse_args(raw)
-    except SystemExit as exc:  # argparse exits 2 on usage errors, 0 on --help
-        return int(exc.code or 0)
+    args = _cli.parse_args(parser, raw)
+    if isinstance(args, int):  # --help (0) or a usage error (2, message already printed)
+        return args
     columns = [c.strip() for c in args.controllers.split(",") if c.strip()]
     t0 = time.perf_counter()
     try:

@@ -379,10 +379,9 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit status (0 OK, 1 regression, 2 bad input, 3
     environment or internal failure; see :mod:`quadmj._cli`)."""
     parser = _parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help (0) or a usage error (2, message already printed)
-        return int(exc.code) if isinstance(exc.code, int) else 2
+    args = _cli.parse_args(parser, argv)
+    if isinstance(args, int):  # --help (0) or a usage error (2, message already printed)
+        return args
     prog = "quadmj.compare"
     for flag in ("rtol", "atol"):
         value = getattr(args, flag)

@@ -285,10 +285,9 @@ def _duplicate_names(loaded: Sequence[tuple[Path, object]]) -> list[str]:
 @_cli.command("")
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse exits 2 on usage errors, 0 on --help
-        return int(exc.code or 0)
+    args = _cli.parse_args(parser, argv)
+    if isinstance(args, int):  # --help (0) or a usage error (2, message already printed)
+        return args
     from quadmj import preflight
     from quadmj.scenario import error_source, load_scenario
 

@@ -1526,10 +1526,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     raw = list(sys.argv[1:] if argv is None else argv)
-    try:
-        args = parser.parse_args(raw)
-    except SystemExit as exc:  # argparse exits 2 on usage errors, 0 on --help/--version
-        return int(exc.code or 0)
+    args = _cli.parse_args(parser, raw)
+    if isinstance(args, int):  # --help/--version (0) or a usage error (2, already printed)
+        return args
     previous = signal.getsignal(signal.SIGTERM)
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
