@@ -365,17 +365,18 @@ class Plant:
         if controls is None:
             hover = self.vehicle.mass * self.vehicle.gravity / 4.0 / self._gain
             controls = (hover,) * 4
-        d.ctrl[:4] = controls
         if self._has_act:
             d.act[:4] = np.clip(controls, m.actuator_ctrlrange[:4, 0], m.actuator_ctrlrange[:4, 1])
-        self._update_gyro()
+        self.set_controls(controls)
         mujoco.mj_forward(m, d)
 
     def set_controls(self, thrust: Sequence[float]) -> None:
         """Writes the rotor thrust commands [N] and updates the gyroscopic torque to match.
 
-        The run loop calls this every physics step: it is :meth:`rotor_forces` and
-        :meth:`_update_gyro` written out (the same expressions), through memoryviews.
+        Sets :attr:`forces`, the thrust the rotors produce during the coming step (after the
+        limits and the motor lag), and :attr:`gyro_torque`. The run loop calls this every
+        physics step: MjData is read and written through memoryviews, and min/max are written
+        out (the builtins cost 10x more here).
         """
         f1, f2, f3, f4 = thrust
         c = self._ctrl_mv
@@ -389,7 +390,8 @@ class Plant:
             f1, f2, f3, f4 = self._ctrl.tolist()
         if self._has_act:  # the thrust comes from the motor state
             f1, f2, f3, f4 = self._thrust_state.tolist()
-        # rotor_forces(): gain * min(max(x, lo), hi) per rotor
+        # the rotors' thrust: gain * min(max(x, lo), hi) per rotor, x the command or the motor
+        # state
         lo, hi, g = self._lo, self._hi, self._gain
         f1 = lo if lo > f1 else f1
         f2 = lo if lo > f2 else f2
@@ -400,7 +402,10 @@ class Plant:
         f3 = g * (hi if hi < f3 else f3)
         f4 = g * (hi if hi < f4 else f4)
         self.forces = (f1, f2, f3, f4)
-        # _update_gyro(): tau_g = h_r (-q, p, 0), h_r = Ir sum_i s_i w_i, w_i = sqrt(max(f_i, 0)/k)
+        # Rotor gyroscopics, CONTROL_SPEC 2.2/2.3: tau_g = -Omega x (h_r e3) = h_r (-q, p, 0),
+        # h_r = Ir sum_i s_i w_i with s_i the spin sign along +zB, w_i = sqrt(max(f_i, 0) / k).
+        # Free-joint angular dofs are in the body frame, so the torque is written straight into
+        # their qfrc_applied entries.
         ik = self._inv_k
         sqrt = math.sqrt
         h = self._ir * (
@@ -422,46 +427,6 @@ class Plant:
         x = self._xfrc
         x[0], x[1], x[2] = force
         x[3], x[4], x[5] = torque
-
-    def rotor_forces(self) -> tuple[float, float, float, float]:
-        """Thrust the rotors produce during the coming step [N] (after limits and motor lag)."""
-        lo, hi, g = self._lo, self._hi, self._gain
-        # gain * min(max(x, lo), hi) per rotor, written out (builtin min/max cost 10x more here);
-        # x is the command, or the motor state when the motors lag.
-        f1, f2, f3, f4 = self._thrust_state.tolist()
-        f1 = lo if lo > f1 else f1
-        f2 = lo if lo > f2 else f2
-        f3 = lo if lo > f3 else f3
-        f4 = lo if lo > f4 else f4
-        return (
-            g * (hi if hi < f1 else f1),
-            g * (hi if hi < f2 else f2),
-            g * (hi if hi < f3 else f3),
-            g * (hi if hi < f4 else f4),
-        )
-
-    def _update_gyro(self) -> None:
-        # Rotor gyroscopics, CONTROL_SPEC 2.2/2.3: tau_g = -Omega x (h_r e3) = h_r (-q, p, 0),
-        # h_r = Ir sum_i s_i w_i with s_i the spin sign along +zB. Free-joint angular dofs are in
-        # the body frame, so the torque is written straight into their qfrc_applied entries.
-        f = self.rotor_forces()
-        self.forces = f
-        f1, f2, f3, f4 = f
-        ik = self._inv_k
-        sqrt = math.sqrt
-        # w_i = sqrt(max(f_i, 0) / k), max written out as above
-        w1 = sqrt((0.0 if f1 < 0.0 else f1) * ik)
-        w2 = sqrt((0.0 if f2 < 0.0 else f2) * ik)
-        w3 = sqrt((0.0 if f3 < 0.0 else f3) * ik)
-        w4 = sqrt((0.0 if f4 < 0.0 else f4) * ik)
-        h = self._ir * (-w1 + w2 - w3 + w4)
-        p, q, _ = self._omega.tolist()
-        tx, ty = -h * q, h * p
-        g = self._qfrc_rot
-        g[0] = tx
-        g[1] = ty
-        g[2] = 0.0
-        self.gyro_torque = (tx, ty, 0.0)
 
     def step(self) -> None:
         """Advances the physics by one timestep and refreshes the sensors (see module docstring).
