@@ -154,64 +154,48 @@ class ReviewWriter:
 
     def open(self, rec: rr.RecordingStream) -> None:
         d = self.derived
+
+        def lines(entity: str, names: list[str], colors: Any, widths: Any) -> None:
+            if entity in d:
+                style = rr.SeriesLines(
+                    aggregation_policy=AGGREGATION, names=names, colors=colors, widths=widths
+                )
+                rec.log(entity, style, static=True)
+
         for a in _AXES:
-            if f"derived/position/{a}" in d:
-                rec.log(
-                    f"derived/position/{a}",
-                    rr.SeriesLines(
-                        aggregation_policy=AGGREGATION,
-                        names=[f"{a} actual [m]", f"{a}_d desired [m]"],
-                        colors=[ACTUAL_COLOR, DESIRED_COLOR],
-                        widths=[2.5, 1.5],
-                    ),
-                    static=True,
-                )
-            if f"derived/filter/{a}" in d:
-                rec.log(
-                    f"derived/filter/{a}",
-                    rr.SeriesLines(
-                        aggregation_policy=AGGREGATION,
-                        names=[f"v_{a} filter output [m/s]", f"{a} true velocity error [m/s]"],
-                        colors=[ACTUAL_COLOR, DESIRED_COLOR],
-                        widths=[2.5, 1.5],
-                    ),
-                    static=True,
-                )
+            lines(
+                f"derived/position/{a}",
+                [f"{a} actual [m]", f"{a}_d desired [m]"],
+                [ACTUAL_COLOR, DESIRED_COLOR],
+                [2.5, 1.5],
+            )
+            lines(
+                f"derived/filter/{a}",
+                [f"v_{a} filter output [m/s]", f"{a} true velocity error [m/s]"],
+                [ACTUAL_COLOR, DESIRED_COLOR],
+                [2.5, 1.5],
+            )
         for a in _ANGLES:
-            if f"derived/attitude/{a}" in d:
-                rec.log(
-                    f"derived/attitude/{a}",
-                    rr.SeriesLines(
-                        aggregation_policy=AGGREGATION,
-                        names=[f"{a} {label} [rad]" for _, label, _, _ in self._attitude],
-                        colors=[c for _, _, c, _ in self._attitude],
-                        widths=[w for _, _, _, w in self._attitude],
-                    ),
-                    static=True,
-                )
+            lines(
+                f"derived/attitude/{a}",
+                [f"{a} {label} [rad]" for _, label, _, _ in self._attitude],
+                [c for _, _, c, _ in self._attitude],
+                [w for _, _, _, w in self._attitude],
+            )
         if "derived/rotor_speed_deviation" in d:
             k = d["derived/rotor_speed_deviation"][0]
-            rec.log(
+            lines(
                 "derived/rotor_speed_deviation",
-                rr.SeriesLines(
-                    aggregation_policy=AGGREGATION,
-                    names=[f"r{i + 1} - hover [rad/s]" for i in range(k)],
-                    colors=_component_colors("rotor/speed", k),
-                    widths=rotor_widths(k),
-                ),
-                static=True,
+                [f"r{i + 1} - hover [rad/s]" for i in range(k)],
+                _component_colors("rotor/speed", k),
+                rotor_widths(k),
             )
-        if "derived/rotor_speed_limits" in d:
-            rec.log(
-                "derived/rotor_speed_limits",
-                rr.SeriesLines(
-                    aggregation_policy=AGGREGATION,
-                    names=["w_min [rad/s]", "w_max [rad/s]"],
-                    colors=[BOUND_COLOR] * 2,
-                    widths=1.5,
-                ),
-                static=True,
-            )
+        lines(
+            "derived/rotor_speed_limits",
+            ["w_min [rad/s]", "w_max [rad/s]"],
+            [BOUND_COLOR] * 2,
+            1.5,
+        )
 
     # --- per chunk -------------------------------------------------------------------------------
 

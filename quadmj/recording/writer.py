@@ -299,7 +299,7 @@ class RecordingWriter:
             for key in self.shapes:
                 arr = self._buffer[key][:n]
                 self._pending.send_columns(
-                    key, indexes=[times], columns=_scalar_columns(arr.reshape(n, -1))
+                    key, indexes=[times], columns=[scalar_column(arr.reshape(n, -1))]
                 )
             self._filled = 0
             self._buffer = {}
@@ -392,11 +392,6 @@ def _validated_series(episode: Episode, n: int) -> dict[str, np.ndarray]:
             raise ValueError(f"series {key!r} has shape {arr.shape}, expected {n} rows")
         out[key] = arr
     return out
-
-
-def _scalar_columns(flat: np.ndarray) -> list[rr.ComponentColumn]:
-    """The columns of one series' ``send_columns`` (rows, width): its Scalars column."""
-    return [scalar_column(flat)]
 
 
 # --- properties -----------------------------------------------------------------------------------
