@@ -51,19 +51,6 @@ _SIGNALS = (
 )
 
 
-def _cross(a: Vec3, b: Vec3) -> Vec3:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _dot(a: Vec3, b: Vec3) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _unit(a: Vec3) -> Vec3:
-    n = math.sqrt(_dot(a, a))
-    return (a[0] / n, a[1] / n, a[2] / n)
-
-
 class _Lee(Controller):
     """The geometric law; subclasses say where the velocity comes from."""
 
@@ -93,9 +80,9 @@ class _Lee(Controller):
         return self._velocity
 
     def update(self, meas: Measurement, ref: Reference) -> tuple[float, float, float, float]:
-        """One tick of the law (module docstring), written out component by component with the
-        expressions of ``_dot``/``_cross``/``_unit``/``rotation_from_quat`` (this runs every
-        tick; the helper calls and tuples cost more than the arithmetic)."""
+        """One tick of the law (module docstring), written out component by component: the dot
+        and cross products, unit vectors and ``rotation_from_quat`` (this runs every tick; helper
+        calls and tuples cost more than the arithmetic)."""
         sqrt = math.sqrt
         m, mg = self._m, self._mg
         v0, v1, v2 = v = self._velocity_estimate(meas)
