@@ -1,5 +1,9 @@
+<!--
+  The scene: floor, light and sky, no vehicle. quadmj attaches the chosen vehicle into it with
+  MjSpec.attach (quadmj.plant.load_spec; plant.vehicle of a scenario, the paper's assets/quadrotor.xml
+  by default). To view a vehicle alone: python -m mujoco.viewer assets/<vehicle>.xml.
+-->
 <mujoco model="quadrotor scene">
-  <include file="quadrotor.xml"/>
 
   <statistic center="0 0 2" extent="3"/>
 

@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt
 import mujoco
 import numpy as np
 
-from quadmj.plant import DEFAULT_SCENE
+from quadmj.plant import load_model
 from quadmj.scenario import load_scenario
 from quadmj.simulate import run
 
@@ -98,7 +98,7 @@ def roll_figure() -> None:
 
 
 def render() -> None:
-    m = mujoco.MjModel.from_xml_path(str(DEFAULT_SCENE))
+    m = load_model()
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, m.keyframe("hover").id)
     d.qpos[3:7] = [0.98, 0.12, 0.1, 0.1]

@@ -1,6 +1,16 @@
-"""Control allocation for the "+" quadrotor: (T, tau) -> rotor thrusts, with saturation priority.
+"""Control allocation: (T, tau) -> rotor thrusts, with saturation priority, for any layout.
 
-The mixing matrix (CONTROL_SPEC 2.2), rows T, tau_x, tau_y, tau_z, columns f1..f4:
+A vehicle's mixing matrix M (rows T, tau_x, tau_y, tau_z, columns f1..f4) comes from its rotor
+geometry (:func:`mixing`, from :class:`~quadmj.controllers.base.VehicleParams`): column i is
+(a_iz, r_i x a_i - s_i kappa a_i), the collective thrust along zB and the body torque of one
+newton on rotor i. :func:`allocator` returns the vehicle's allocation function; it applies M^-1
+and, when a rotor would leave [f_min, f_max], the priority thrust > roll/pitch > yaw
+(CONTROL_SPEC 6.2), written for a general M (:class:`Allocator`).
+
+The paper's "+" layout keeps its own expression path, :func:`allocate` (CONTROL_SPEC 6.1), the
+same floating-point operations as ever, so that every shipped result stays bit-identical;
+:func:`allocator` picks it whenever the geometry is exactly the paper's. Its matrix
+(CONTROL_SPEC 2.2):
 
     M = [[ 1,     1,     1,     1    ],
          [-l,     0,     l,     0    ],
@@ -13,9 +23,18 @@ The mixing matrix (CONTROL_SPEC 2.2), rows T, tau_x, tau_y, tau_z, columns f1..f
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import partial
+from typing import TYPE_CHECKING
+
 import numpy as np
 
+if TYPE_CHECKING:
+    from quadmj.controllers.base import VehicleParams
+
 Forces = tuple[float, float, float, float]
+AllocateFn = Callable[[float, float, float, float], tuple[Forces, Forces, bool]]
+"""(T, tau_x, tau_y, tau_z) -> (forces, unsaturated, saturated), as :func:`allocate` returns."""
 
 
 def mixing_matrix(arm: float, kappa: float) -> np.ndarray:
@@ -81,3 +100,106 @@ def allocate(
     # 4. final safety clip
     out = tuple(min(max(x, f_min), f_max) for x in f)
     return out, raw, True  # type: ignore[return-value]
+
+
+def mixing(vehicle: VehicleParams) -> np.ndarray:
+    """The vehicle's 4x4 mixing matrix M, (T, tau_x, tau_y, tau_z) = M (f1, f2, f3, f4).
+
+    Column i: rotor i's thrust along zB and torque about the CoM per newton of its thrust,
+    (a_iz, r_i x a_i - s_i kappa a_i) (:class:`~quadmj.controllers.base.VehicleParams`). T is
+    the collective along zB: a tilted rotor's sideways force is not allocated (it is zero for
+    flat vehicles).
+    """
+    kappa = vehicle.kappa
+    cols = []
+    for r, a, s in zip(
+        vehicle.rotor_positions, vehicle.rotor_axes, vehicle.rotor_spins, strict=True
+    ):
+        rv, av = np.asarray(r, dtype=float), np.asarray(a, dtype=float)
+        cols.append(np.concatenate(([av[2]], np.cross(rv, av) - s * kappa * av)))
+    return np.array(cols).T
+
+
+def is_paper_layout(vehicle: VehicleParams) -> bool:
+    """True when the rotor geometry is exactly the paper's "+" (CONTROL_SPEC 1): hubs
+    (0, -l), (-l, 0), (0, l), (l, 0) at any height, axes +zB, spins (-1, 1, -1, 1)."""
+    (x1, y1, _), (x2, y2, _), (x3, y3, _), (x4, y4, _) = vehicle.rotor_positions
+    arm = y3
+    return (
+        arm > 0.0
+        and all(a == (0.0, 0.0, 1.0) for a in vehicle.rotor_axes)
+        and tuple(vehicle.rotor_spins) == (-1.0, 1.0, -1.0, 1.0)
+        and (x1, y1, x2, y2, x3, x4, y4) == (0.0, -arm, -arm, 0.0, 0.0, arm, 0.0)
+    )
+
+
+class Allocator:
+    """The allocation of a general mixing matrix: M^-1 (T, tau), then the priority of
+    CONTROL_SPEC 6.2 written for any M.
+
+    With u = M^-1 e1 (the thrusts of one newton of collective, no torque), x = M^-1 (0, tau_x,
+    tau_y, 0) and z = M^-1 (0, 0, 0, tau_z), the rotor thrusts are f = T u + x + z. When f
+    leaves [f_min, f_max]: 1. clip T to the range in which T u is feasible (for "+" and "X",
+    u = 1/4: [4 f_min, 4 f_max]); 2. if T u + x is feasible keep the largest share s_z of the
+    yaw part z; 3. otherwise drop yaw and keep the largest share s_xy of x (the tilt-torque
+    direction is kept); 4. clip elementwise. For the paper's "+" M this is exactly
+    :func:`allocate` (tested to 1e-12).
+
+    Args:
+      matrix: the 4x4 mixing matrix M (:func:`mixing`); must be invertible.
+      f_min, f_max: rotor thrust limits [N].
+    """
+
+    def __init__(self, matrix: np.ndarray, f_min: float, f_max: float):
+        m = np.asarray(matrix, dtype=float)
+        if m.shape != (4, 4) or np.linalg.cond(m) > 1e12:
+            raise ValueError("the mixing matrix must be an invertible 4x4 matrix")
+        inv = np.linalg.inv(m)
+        self.matrix = m
+        self.inverse = inv
+        self.f_min, self.f_max = float(f_min), float(f_max)
+        self._cols = tuple(tuple(float(v) for v in inv[:, j]) for j in range(4))
+        u = self._cols[0]
+        if min(u) <= 0.0:
+            raise ValueError("collective thrust without torque needs every rotor to push")
+        # the collective range in which T u is feasible
+        self._t_lo = max(self.f_min / ui for ui in u)
+        self._t_hi = min(self.f_max / ui for ui in u)
+
+    def __call__(self, thrust: float, tau_x: float, tau_y: float, tau_z: float):
+        """(forces, unsaturated, saturated), as :func:`allocate`."""
+        u, cx, cy, cz = self._cols
+        f_min, f_max = self.f_min, self.f_max
+        xy = tuple(tau_x * a + tau_y * b for a, b in zip(cx, cy, strict=True))
+        z = tuple(tau_z * c for c in cz)
+        raw = tuple(thrust * ui + x + w for ui, x, w in zip(u, xy, z, strict=True))
+        if min(raw) >= f_min and max(raw) <= f_max:
+            return raw, raw, False
+        t = min(max(thrust, self._t_lo), self._t_hi)
+        a = tuple(t * ui for ui in u)
+        base = tuple(ai + x for ai, x in zip(a, xy, strict=True))
+        if min(base) >= f_min and max(base) <= f_max:
+            s = _max_scale(base, z, f_min, f_max)  # type: ignore[arg-type]
+            f = tuple(b + s * d for b, d in zip(base, z, strict=True))
+        else:
+            s = _max_scale(a, xy, f_min, f_max)  # type: ignore[arg-type]
+            f = tuple(ai + s * d for ai, d in zip(a, xy, strict=True))
+        out = tuple(min(max(x, f_min), f_max) for x in f)
+        return out, raw, True
+
+
+def allocator(vehicle: VehicleParams) -> AllocateFn:
+    """The vehicle's allocation function (T, tau_x, tau_y, tau_z) -> (forces, raw, saturated).
+
+    The paper's "+" layout (:func:`is_paper_layout`) gets :func:`allocate` with its arm length,
+    bit for bit as before; any other layout an :class:`Allocator` of its :func:`mixing` matrix.
+    """
+    if is_paper_layout(vehicle):
+        return partial(
+            allocate,
+            arm=vehicle.rotor_positions[2][1],
+            kappa=vehicle.kappa,
+            f_min=vehicle.force_min,
+            f_max=vehicle.force_max,
+        )
+    return Allocator(mixing(vehicle), vehicle.force_min, vehicle.force_max)

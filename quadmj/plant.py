@@ -28,14 +28,20 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
+from quadmj.allocation import Allocator, is_paper_layout, mixing
 from quadmj.controllers.base import VehicleParams
-from quadmj.resources import default_scene
+from quadmj.resources import default_scene, default_vehicle
 
 DEFAULT_SCENE: Path = default_scene()
-"""The shipped MJCF scene (``quadmj/assets/scene.xml``, found through importlib.resources)."""
+"""The shipped MJCF scene (``quadmj/assets/scene.xml``: floor, light and sky, no vehicle; found
+through importlib.resources). The vehicle is attached into it (:func:`load_spec`)."""
+
+DEFAULT_VEHICLE: Path = default_vehicle()
+"""The paper's vehicle (``quadmj/assets/quadrotor.xml``), attached into a scene by default."""
 
 # Names of the MJCF elements the code touches (resolved to ids once, in Plant.__init__).
 BODY = "quadrotor"
+"""The paper's vehicle body. Any vehicle's body is the one that carries the ``imu`` site."""
 IMU_SITE = "imu"
 ROTOR_SITES = ("r1", "r2", "r3", "r4")
 ACTUATORS = ("thrust1", "thrust2", "thrust3", "thrust4")
@@ -44,7 +50,11 @@ NUMERIC_K = "thrust_factor"
 NUMERIC_C = "drag_factor"
 NUMERIC_IR = "rotor_inertia"
 NUMERIC_W = "rotor_speed_range"
-# Spin direction of each rotor along +zB: 1 and 3 clockwise seen from above (-zB), 2 and 4 ccw.
+NUMERIC_TAU = "motor_time_constant"
+"""Optional numeric: the vehicle's first-order motor lag [s] (absent: ideal motors)."""
+REQUIRED_NUMERICS = (NUMERIC_K, NUMERIC_C, NUMERIC_IR, NUMERIC_W)
+# The paper's spin direction of each rotor along +zB: 1 and 3 clockwise seen from above (-zB),
+# 2 and 4 ccw. Any vehicle's come from the sign of its yaw gears (vehicle_params).
 SPIN = (-1.0, 1.0, -1.0, 1.0)
 
 _STAGE_VEL = mujoco.mjtStage.mjSTAGE_VEL
@@ -98,7 +108,7 @@ class PlantOverrides(Protocol):
     @property
     def rotor_speed_max(self) -> float | None: ...
     @property
-    def motor_time_constant(self) -> float: ...
+    def motor_time_constant(self) -> float | None: ...
 
 
 def _numeric(spec: mujoco.MjSpec, name: str) -> mujoco.MjsNumeric:
@@ -121,8 +131,11 @@ def _sync_derived(spec: mujoco.MjSpec, actuator_gain: float = 1.0) -> None:
     c = float(_numeric(spec, NUMERIC_C).data[0])
     w_min, w_max = (float(x) for x in _numeric(spec, NUMERIC_W).data)
     kappa = c / k
-    for name, spin in zip(ACTUATORS, SPIN, strict=True):
+    for name in ACTUATORS:
         act = spec.actuator(name)
+        if act is None:
+            raise ModelError(f"the model has no actuator '{name}'")
+        spin = _spin_of_gear(float(act.gear[5]), name)
         # Reaction to the rotor's drag opposes its spin: +c w^2 for a rotor spinning about -zB.
         act.gear = [0.0, 0.0, 1.0, 0.0, 0.0, -spin * kappa]
         f_min = k * w_min**2 / actuator_gain
@@ -131,21 +144,119 @@ def _sync_derived(spec: mujoco.MjSpec, actuator_gain: float = 1.0) -> None:
         act.gainprm[0] = actuator_gain
 
 
-def load_spec(path: str | Path = DEFAULT_SCENE) -> mujoco.MjSpec:
-    """Parses an MJCF file into a spec (nothing compiled yet).
+def _spin_of_gear(yaw_gear: float, name: str) -> float:
+    """A rotor's spin direction along its axis from its yaw gear -s c/k (see VehicleParams)."""
+    if not yaw_gear or not math.isfinite(yaw_gear):
+        raise ModelError(
+            f"actuator {name}: its yaw gear (6th gear entry) must be +-c/k, with the sign of the "
+            f"rotor's drag reaction, got {yaw_gear!r}"
+        )
+    return -1.0 if yaw_gear > 0.0 else 1.0
 
-    MuJoCo's warnings while parsing (e.g. for a file without an extension) are caught, so that
-    no ``MUJOCO_LOG.TXT`` appears in the working directory.
 
-    Raises:
-      ModelError: the file cannot be parsed as MJCF; the message is MuJoCo's, on one line.
-    """
+def _parse(path: str | Path) -> mujoco.MjSpec:
     with mujoco_warnings() as warnings:
         try:
             return mujoco.MjSpec.from_file(str(path))
         except ValueError as exc:
             detail = " ".join([str(exc), *warnings]).split()
             raise ModelError(f"not a valid MJCF model: {' '.join(detail)}") from exc
+
+
+def load_spec(path: str | Path = DEFAULT_SCENE, vehicle: str | Path | None = None) -> mujoco.MjSpec:
+    """Parses an MJCF scene, with a vehicle attached into it, into a spec (nothing compiled yet).
+
+    Args:
+      path: the scene: with ``vehicle``, a scene without a vehicle (floor, lights); without it,
+        a full scene that contains one (a custom ``plant.model``). The default scene has no
+        vehicle, so ``load_spec()`` alone attaches the paper's vehicle.
+      vehicle: a vehicle MJCF (docs/plant.md, "Vehicles"), attached at the world origin with
+        ``MjSpec.attach``: no name prefix (the plant finds its elements by their names) and
+        MuJoCo's ``merge`` conflict policy, so the vehicle's ``<option>`` (gravity, time step,
+        integrator) is kept; its ``<compiler>`` settings keep applying to its own elements.
+        For the paper's vehicle the compiled model is identical, array for array, to the
+        earlier scene that ``<include>``-d it (tested).
+
+    MuJoCo's warnings while parsing and attaching (e.g. for a file without an extension, or the
+    merge notices) are caught, so that no ``MUJOCO_LOG.TXT`` appears in the working directory.
+
+    Raises:
+      ModelError: a file cannot be parsed as MJCF, or the vehicle cannot be attached; the
+        message is MuJoCo's, on one line.
+    """
+    if vehicle is None and Path(path) == DEFAULT_SCENE:
+        vehicle = DEFAULT_VEHICLE
+    scene = _parse(path)
+    if vehicle is None:
+        return scene
+    child = _parse(vehicle)
+    _adopt_option(scene, child)
+    scene.compiler.conflict = mujoco.mjtConflict.mjCONFLICT_MERGE
+    with mujoco_warnings() as warnings, _python_warnings_ignored():
+        try:
+            scene.attach(child, frame=scene.worldbody.add_frame(), prefix="")
+        except ValueError as exc:
+            detail = " ".join([str(exc), *warnings]).split()
+            raise ModelError(f"cannot attach the vehicle: {' '.join(detail)}") from exc
+    return scene
+
+
+def _adopt_option(scene: mujoco.MjSpec, vehicle: mujoco.MjSpec) -> None:
+    """Copies every ``<option>`` attribute the vehicle sets (differs from MuJoCo's default) into
+    the scene, as MuJoCo's ``merge`` attach policy does, without its conflict notices."""
+    default = mujoco.MjSpec().option
+    for name in dir(default):
+        if name.startswith("_"):
+            continue
+        value = getattr(vehicle.option, name)
+        if callable(value):
+            continue
+        if not np.array_equal(np.asarray(value), np.asarray(getattr(default, name))):
+            setattr(scene.option, name, value)
+
+
+@contextmanager
+def _python_warnings_ignored() -> Iterator[None]:
+    # The bindings repeat MuJoCo's attach notices ("policy is 'merge'", "empty prefix") as
+    # Python UserWarnings, at attach and again at compile.
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        yield
+
+
+def load_model(
+    path: str | Path = DEFAULT_SCENE, vehicle: str | Path | None = None
+) -> mujoco.MjModel:
+    """The compiled scene with its vehicle, no overrides: ``compile_spec(load_spec(...))``.
+
+    ``load_model()`` is the shipped model: the paper's vehicle in the shipped scene.
+    """
+    try:
+        return compile_spec(load_spec(path, vehicle))
+    except ValueError as exc:
+        raise ModelError(f"does not compile: {exc}") from exc
+
+
+def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """Compiles a spec from :func:`load_spec` with MuJoCo's warnings caught.
+
+    Raises:
+      ValueError: MuJoCo's compile error (as ``MjSpec.compile``), its warnings appended.
+    """
+    with mujoco_warnings() as warnings, _python_warnings_ignored():
+        try:
+            return spec.compile()
+        except ValueError as exc:
+            raise ValueError(" ".join(" ".join([str(exc), *warnings]).split())) from exc
+
+
+def _spec_body(spec: mujoco.MjSpec) -> mujoco.MjsBody:
+    site = spec.site(IMU_SITE)
+    if site is None:
+        raise ModelError(f"the model has no site '{IMU_SITE}' (it marks the vehicle body)")
+    return site.parent
 
 
 def apply_overrides(spec: mujoco.MjSpec, cfg: PlantOverrides, timestep: float) -> None:
@@ -157,14 +268,17 @@ def apply_overrides(spec: mujoco.MjSpec, cfg: PlantOverrides, timestep: float) -
       becomes s_k and ctrlrange stays [k_nom w_min^2, k_nom w_max^2].
     * ``drag_factor_scale``: the plant's c; the yaw gear is c_true/k_true.
     * ``rotor_speed_min``/``max``: the rotor speed limits, hence ctrlrange.
-    * ``motor_time_constant`` tau > 0: first-order motor lag as MuJoCo actuator dynamics
-      (``filter`` under RK4, ``filterexact`` otherwise: see the comment below).
+    * ``motor_time_constant`` tau: None keeps the vehicle's own (its ``motor_time_constant``
+      numeric; ideal motors without one, as the paper's); a number replaces it (0: ideal
+      motors). tau > 0 is a first-order motor lag as MuJoCo actuator dynamics (``filter``
+      under RK4, ``filterexact`` otherwise: see the comment below); the numeric is set to the
+      plant's tau, so that :func:`vehicle_params` reads it back.
+
+    The vehicle body is the one that carries the ``imu`` site (the paper's: ``quadrotor``).
     """
     spec.option.timestep = timestep
     spec.option.integrator = INTEGRATORS[cfg.integrator]
-    body = spec.body(BODY)
-    if body is None:
-        raise ModelError(f"the model has no body '{BODY}'")
+    body = _spec_body(spec)
     body.mass = body.mass * cfg.mass_scale
     body.inertia = [i * s for i, s in zip(body.inertia, cfg.inertia_scale, strict=True)]
     k_num = _numeric(spec, NUMERIC_K)
@@ -180,7 +294,13 @@ def apply_overrides(spec: mujoco.MjSpec, cfg: PlantOverrides, timestep: float) -
         raise ModelError(f"rotor speed limits must satisfy 0 <= min < max, got {w_min}, {w_max}")
     w_num.data = [w_min, w_max]
     _sync_derived(spec, actuator_gain=cfg.thrust_factor_scale)
-    tau = cfg.motor_time_constant
+    tau_num = spec.numeric(NUMERIC_TAU)
+    own = 0.0 if tau_num is None else float(tau_num.data[0])
+    tau = own if cfg.motor_time_constant is None else cfg.motor_time_constant
+    if tau_num is not None:
+        tau_num.data = [tau]
+    elif tau > 0.0:
+        spec.add_numeric(name=NUMERIC_TAU, data=[tau])
     # MuJoCo quirk (4.0.1, measured): with RK4, `filterexact` applies its exact one-step update
     # inside every Runge-Kutta stage and lands 2.5 % low after one step of a 20 ms lag; plain
     # `filter` (act_dot = (u - act)/tau) is integrated by RK4 itself and matches 1 - e^(-t/tau) to
@@ -196,49 +316,182 @@ def apply_overrides(spec: mujoco.MjSpec, cfg: PlantOverrides, timestep: float) -
             act.dyntype = mujoco.mjtDyn.mjDYN_NONE
 
 
-def _model_numeric(model: mujoco.MjModel, name: str) -> np.ndarray:
+def _model_numeric(model: mujoco.MjModel, name: str, size: int) -> np.ndarray:
     try:
-        return np.asarray(model.numeric(name).data, dtype=float)
+        data = np.asarray(model.numeric(name).data, dtype=float)
     except KeyError as exc:
         raise ModelError(f"the model has no <numeric name='{name}'>") from exc
+    if data.shape != (size,) or not np.all(np.isfinite(data)):
+        raise ModelError(
+            f"<numeric name='{name}'> must hold {size} finite number(s), got {data.tolist()}"
+        )
+    return data
+
+
+def _names(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> list[str]:
+    return [mujoco.mj_id2name(model, obj, i) or f"#{i}" for i in range(count)]
+
+
+def _missing_parts(model: mujoco.MjModel) -> list[str]:
+    """The named parts of a quadmj vehicle that ``model`` lacks (docs/plant.md, "Vehicles")."""
+    obj = mujoco.mjtObj
+    has = {
+        "site": lambda n: mujoco.mj_name2id(model, obj.mjOBJ_SITE, n) >= 0,
+        "actuator": lambda n: mujoco.mj_name2id(model, obj.mjOBJ_ACTUATOR, n) >= 0,
+        "numeric": lambda n: mujoco.mj_name2id(model, obj.mjOBJ_NUMERIC, n) >= 0,
+        "sensor": lambda n: mujoco.mj_name2id(model, obj.mjOBJ_SENSOR, n) >= 0,
+    }
+    wanted = (
+        [("site", IMU_SITE)]
+        + [("site", n) for n in ROTOR_SITES]
+        + [("actuator", n) for n in ACTUATORS]
+        + [("numeric", n) for n in REQUIRED_NUMERICS]
+        + [("sensor", n) for n in SENSORS]
+    )
+    return [f"{kind} '{name}'" for kind, name in wanted if not has[kind](name)]
+
+
+def check_parts(model: mujoco.MjModel) -> None:
+    """Refuses a model that is not a quadmj vehicle, in one line naming what is missing.
+
+    A quadmj vehicle (docs/plant.md, "Vehicles") has an ``imu`` site on a free-floating body,
+    four rotor sites ``r1``..``r4`` on that body with site actuators ``thrust1``..``thrust4``
+    on them (and no fifth), the numerics ``thrust_factor``, ``drag_factor``, ``rotor_inertia``,
+    ``rotor_speed_range``, and the sensors ``position`` (framepos), ``accelerometer`` and
+    ``gyro`` on the ``imu`` site.
+
+    Raises:
+      ModelError: e.g. for Menagerie's Crazyflie (one body-thrust and three moment actuators):
+        "it lacks site 'r1', ..., actuator 'thrust1', ... (its actuators: body_thrust, x_moment,
+        y_moment, z_moment; ...)".
+    """
+    missing = _missing_parts(model)
+    if missing:
+        acts = ", ".join(_names(model, mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu)) or "none"
+        raise ModelError(
+            f"it lacks {', '.join(missing)} (its actuators: {acts}; see docs/plant.md, Vehicles)"
+        )
+    obj = mujoco.mjtObj
+    extra = [
+        n
+        for n in (f"thrust{i}" for i in range(5, 5 + model.nu))
+        if mujoco.mj_name2id(model, obj.mjOBJ_ACTUATOR, n) >= 0
+    ]
+    extra += [
+        n
+        for n in (f"r{i}" for i in range(5, 5 + model.nsite))
+        if mujoco.mj_name2id(model, obj.mjOBJ_SITE, n) >= 0
+    ]
+    if extra:
+        raise ModelError(
+            f"a quadmj vehicle has exactly four rotors (r1..r4, thrust1..thrust4); this model "
+            f"also has {', '.join(extra)}"
+        )
+    imu = model.site(IMU_SITE).id
+    bid = int(model.site_bodyid[imu])
+    jnt = int(model.body_jntadr[bid])
+    if bid == 0 or jnt < 0 or model.jnt_type[jnt] != mujoco.mjtJoint.mjJNT_FREE:
+        raise ModelError(f"the body of site '{IMU_SITE}' (the vehicle) must have a free joint")
+    for site_name, act_name in zip(ROTOR_SITES, ACTUATORS, strict=True):
+        sid = model.site(site_name).id
+        a = model.actuator(act_name).id
+        if int(model.site_bodyid[sid]) != bid:
+            raise ModelError(
+                f"rotor site '{site_name}' must be on the vehicle body (of '{IMU_SITE}')"
+            )
+        if (
+            int(model.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_SITE)
+            or int(model.actuator_trnid[a, 0]) != sid
+        ):
+            raise ModelError(f"actuator '{act_name}' must act on site '{site_name}'")
+    kinds = {
+        "position": mujoco.mjtSensor.mjSENS_FRAMEPOS,
+        "accelerometer": mujoco.mjtSensor.mjSENS_ACCELEROMETER,
+        "gyro": mujoco.mjtSensor.mjSENS_GYRO,
+    }
+    for name, kind in kinds.items():
+        sen = model.sensor(name)
+        on_imu = int(sen.objtype[0]) == int(obj.mjOBJ_SITE) and int(sen.objid[0]) == imu
+        if int(sen.type[0]) != int(kind) or not on_imu:
+            raise ModelError(
+                f"sensor '{name}' must be a {kind.name[7:].lower()} sensor on site '{IMU_SITE}'"
+            )
+
+
+def vehicle_body(model: mujoco.MjModel) -> int:
+    """The id of the vehicle body: the body of the ``imu`` site."""
+    try:
+        return int(model.site_bodyid[model.site(IMU_SITE).id])
+    except KeyError as exc:
+        raise ModelError(f"the model has no site '{IMU_SITE}' (it marks the vehicle body)") from exc
+
+
+def _site_axis(quat: np.ndarray) -> tuple[float, float, float]:
+    """The z axis of a site frame (rotation of e3 by its wxyz quaternion), exact for identity."""
+    w, x, y, z = (float(v) for v in quat)
+    if (x, y, z) == (0.0, 0.0, 0.0):
+        return (0.0, 0.0, 1.0)
+    n = w * w + x * x + y * y + z * z
+    return (2 * (x * z + w * y) / n, 2 * (y * z - w * x) / n, 1 - 2 * (x * x + y * y) / n)
 
 
 def vehicle_params(model: mujoco.MjModel, check: bool = True) -> VehicleParams:
     """Reads the vehicle parameters back from a compiled model (the single source of truth).
 
+    The rotor geometry comes from the model: the hub r_i and axis a_i of rotor i are the
+    position and z axis of site ``r{i}`` in the vehicle body's frame (whose origin is the CoM),
+    its spin s_i the opposite of the sign of the actuator's yaw gear (-s_i c/k).
+
     Args:
-      model: compiled quadmj quadrotor (the vehicle body, rotor sites, thrust actuators).
-      check: also verify that the derived attributes (yaw gear, ctrlrange, arm symmetry, CoM at the
-        body origin, rotor axes along zB) agree with the primary numbers.
+      model: compiled quadmj vehicle (:func:`check_parts`).
+      check: also verify that the derived attributes (yaw gear magnitude c/k, ctrlrange, CoM at
+        the body origin, principal axes along the body axes, every rotor pushing upwards) agree
+        with the primary numbers.
 
     Raises:
-      ModelError: when an element is missing or the numbers are inconsistent.
+      ModelError: when a part is missing or the numbers are inconsistent (one line).
     """
-    try:
-        bid = model.body(BODY).id
-        site_ids = [model.site(s).id for s in ROTOR_SITES]
-        act_ids = [model.actuator(a).id for a in ACTUATORS]
-    except KeyError as exc:
-        raise ModelError(f"the model lacks a quadmj element: {exc}") from exc
-    k = float(_model_numeric(model, NUMERIC_K)[0])
-    c = float(_model_numeric(model, NUMERIC_C)[0])
-    ir = float(_model_numeric(model, NUMERIC_IR)[0])
-    w_min, w_max = (float(x) for x in _model_numeric(model, NUMERIC_W))
-    arms = [float(np.hypot(*model.site_pos[s][:2])) for s in site_ids]
-    arm = arms[0]
+    check_parts(model)
+    bid = vehicle_body(model)
+    site_ids = [model.site(s).id for s in ROTOR_SITES]
+    act_ids = [model.actuator(a).id for a in ACTUATORS]
+    k = float(_model_numeric(model, NUMERIC_K, 1)[0])
+    c = float(_model_numeric(model, NUMERIC_C, 1)[0])
+    ir = float(_model_numeric(model, NUMERIC_IR, 1)[0])
+    w_min, w_max = (float(x) for x in _model_numeric(model, NUMERIC_W, 2))
+    has_tau = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, NUMERIC_TAU) >= 0
+    tau = float(_model_numeric(model, NUMERIC_TAU, 1)[0]) if has_tau else 0.0
+    if not (k > 0.0 and c > 0.0 and ir >= 0.0 and 0.0 <= w_min < w_max and tau >= 0.0):
+        raise ModelError(
+            f"the rotor numerics must satisfy thrust_factor > 0, drag_factor > 0, "
+            f"rotor_inertia >= 0, 0 <= w_min < w_max, motor_time_constant >= 0; got k={k!r}, "
+            f"c={c!r}, Ir={ir!r}, rotor_speed_range=({w_min!r}, {w_max!r}), tau={tau!r}"
+        )
+    positions = tuple(tuple(float(v) for v in model.site_pos[s]) for s in site_ids)
+    axes = tuple(_site_axis(model.site_quat[s]) for s in site_ids)
+    spins = tuple(
+        _spin_of_gear(float(model.actuator_gear[a, 5]), model.actuator(a).name) for a in act_ids
+    )
     if check:
-        if not np.allclose(arms, arm, rtol=1e-12, atol=0):
-            raise ModelError(f"rotor sites are not at equal arm lengths: {arms}")
         if np.abs(model.body_ipos[bid]).max() > 1e-12:
             raise ModelError("the vehicle's centre of mass must be at its body origin")
+        if np.abs(model.body_iquat[bid] - [1.0, 0.0, 0.0, 0.0]).max() > 1e-12:
+            raise ModelError(
+                "the vehicle's principal axes of inertia must be its body axes (use diaginertia)"
+            )
+        for name, axis in zip(ROTOR_SITES, axes, strict=True):
+            if axis[2] <= 0.5:
+                raise ModelError(f"rotor site '{name}': its z axis (the thrust) must point up")
         gain = float(model.actuator_gainprm[act_ids[0], 0])
-        for a, spin in zip(act_ids, SPIN, strict=True):
+        for a, spin in zip(act_ids, spins, strict=True):
             want = np.array([0, 0, 1, 0, 0, -spin * c / k])
             if not np.allclose(model.actuator_gear[a], want, rtol=1e-12, atol=1e-15):
                 raise ModelError(
                     f"actuator {model.actuator(a).name}: gear {model.actuator_gear[a]} does not "
-                    f"match the drag/thrust ratio c/k = {c / k!r} and the spin directions"
+                    f"match the drag/thrust ratio c/k = {c / k!r}: it must be (0 0 1 0 0 +-c/k)"
                 )
+            if float(model.actuator_gainprm[a, 0]) != gain:
+                raise ModelError("the four thrust actuators must have the same gain")
             want_range = np.array([k * w_min**2, k * w_max**2]) / gain
             if not np.allclose(model.actuator_ctrlrange[a], want_range, rtol=1e-12, atol=1e-15):
                 raise ModelError(
@@ -252,13 +505,16 @@ def vehicle_params(model: mujoco.MjModel, check: bool = True) -> VehicleParams:
             float(model.body_inertia[bid, 1]),
             float(model.body_inertia[bid, 2]),
         ),
-        arm=arm,
         thrust_factor=k,
         drag_factor=c,
         rotor_inertia=ir,
         rotor_speed_min=w_min,
         rotor_speed_max=w_max,
         gravity=float(-model.opt.gravity[2]),
+        rotor_positions=positions,  # type: ignore[arg-type]
+        rotor_axes=axes,  # type: ignore[arg-type]
+        rotor_spins=spins,  # type: ignore[arg-type]
+        motor_time_constant=tau,
     )
 
 
@@ -283,10 +539,8 @@ class Plant:
         self.data = mujoco.MjData(model)
         self.vehicle = vehicle_params(model)
         self.dt = float(model.opt.timestep)
-        self.body_id = model.body(BODY).id
+        self.body_id = vehicle_body(model)
         jnt = model.body_jntadr[self.body_id]
-        if jnt < 0 or model.jnt_type[jnt] != mujoco.mjtJoint.mjJNT_FREE:
-            raise ModelError(f"body '{BODY}' must have a free joint")
         self.qpos_adr = int(model.jnt_qposadr[jnt])
         self.dof_adr = int(model.jnt_dofadr[jnt])
         self.act_ids = tuple(model.actuator(a).id for a in ACTUATORS)
@@ -299,6 +553,19 @@ class Plant:
         self._inv_k = 1.0 / self.vehicle.thrust_factor
         self._ir = self.vehicle.rotor_inertia
         self._gain = gain
+        vh = self.vehicle
+        # Rotor gyroscopics (set_controls): h_r = Ir sum_i s_i w_i a_i. Flat vehicles (every axis
+        # +zB, the paper's included) take the scalar path h_r e3 with the spins as written
+        # (multiplying by +-1.0 is exact: the paper's -w1 + w2 - w3 + w4 bit for bit).
+        self._spins = tuple(float(x) for x in vh.rotor_spins)
+        self._flat = all(a == (0.0, 0.0, 1.0) for a in vh.rotor_axes)
+        self._axes = vh.rotor_axes
+        if is_paper_layout(vh):
+            self.hover_controls: tuple[float, ...] = (vh.mass * vh.gravity / 4.0 / gain,) * 4
+        else:
+            u = Allocator(mixing(vh), vh.force_min, vh.force_max).inverse[:, 0]
+            self.hover_controls = tuple(float(vh.mass * vh.gravity * ui / gain) for ui in u)
+        # (hover_controls: the commands that hold the vehicle still, M^-1 (m g, 0, 0, 0) / gain)
         # Command limits as Python floats (all four actuators share them, see vehicle_params).
         self._lo, self._hi = (float(x) for x in model.actuator_ctrlrange[0])
         self.layout = SensorLayout(*(self._sensor(name) for name in SENSORS))
@@ -325,14 +592,16 @@ class Plant:
         path: str | Path = DEFAULT_SCENE,
         overrides: PlantOverrides | None = None,
         timestep: float | None = None,
+        vehicle: str | Path | None = None,
     ) -> Plant:
-        """Loads, overrides and compiles a scene."""
-        spec = load_spec(path)
+        """Loads (with ``vehicle`` attached, see :func:`load_spec`), overrides and compiles a
+        scene."""
+        spec = load_spec(path, vehicle)
         if overrides is not None:
             apply_overrides(spec, overrides, timestep or spec.option.timestep)
         elif timestep is not None:
             spec.option.timestep = timestep
-        return cls(spec.compile())
+        return cls(compile_spec(spec))
 
     def _sensor(self, name: str) -> tuple[int, int]:
         try:
@@ -363,8 +632,7 @@ class Plant:
         d.qvel[v : v + 3] = velocity
         d.qvel[v + 3 : v + 6] = angular_velocity
         if controls is None:
-            hover = self.vehicle.mass * self.vehicle.gravity / 4.0 / self._gain
-            controls = (hover,) * 4
+            controls = self.hover_controls
         if self._has_act:
             d.act[:4] = np.clip(controls, m.actuator_ctrlrange[:4, 0], m.actuator_ctrlrange[:4, 1])
         self.set_controls(controls)
@@ -408,19 +676,30 @@ class Plant:
         # their qfrc_applied entries.
         ik = self._inv_k
         sqrt = math.sqrt
-        h = self._ir * (
-            -sqrt((0.0 if f1 < 0.0 else f1) * ik)
-            + sqrt((0.0 if f2 < 0.0 else f2) * ik)
-            - sqrt((0.0 if f3 < 0.0 else f3) * ik)
-            + sqrt((0.0 if f4 < 0.0 else f4) * ik)
-        )
+        s1, s2, s3, s4 = self._spins
+        w1 = sqrt((0.0 if f1 < 0.0 else f1) * ik)
+        w2 = sqrt((0.0 if f2 < 0.0 else f2) * ik)
+        w3 = sqrt((0.0 if f3 < 0.0 else f3) * ik)
+        w4 = sqrt((0.0 if f4 < 0.0 else f4) * ik)
         om = self._omega_mv
-        tx, ty = -h * om[1], h * om[0]
         g3 = self._qfrc_rot_mv
+        if self._flat:
+            h = self._ir * (s1 * w1 + s2 * w2 + s3 * w3 + s4 * w4)
+            tx, ty, tz = -h * om[1], h * om[0], 0.0
+        else:  # tilted rotors: h_r = Ir sum_i s_i w_i a_i, tau_g = -Omega x h_r
+            ir = self._ir
+            hx = hy = hz = 0.0
+            spins, speeds = (s1, s2, s3, s4), (w1, w2, w3, w4)
+            for si, wi, (ax, ay, az) in zip(spins, speeds, self._axes, strict=True):
+                hx += ir * si * wi * ax
+                hy += ir * si * wi * ay
+                hz += ir * si * wi * az
+            p, q, r = om[0], om[1], om[2]
+            tx, ty, tz = -(q * hz - r * hy), -(r * hx - p * hz), -(p * hy - q * hx)
         g3[0] = tx
         g3[1] = ty
-        g3[2] = 0.0
-        self.gyro_torque = (tx, ty, 0.0)
+        g3[2] = tz
+        self.gyro_torque = (tx, ty, tz)
 
     def set_disturbance(self, force: Sequence[float], torque: Sequence[float]) -> None:
         """External wrench on the vehicle's CoM, world frame [N], [N m], held over the next step."""

@@ -10,9 +10,10 @@ that a run never spends minutes simulating only to find that it cannot write its
 * :func:`check_output_names`: ``<name>.metrics.json``, ``<name>.rrd``, their temporaries and lock
   are valid file names on that file system (no ``/`` or NUL, at most ``NAME_MAX`` bytes), and no
   directory stands where a final file goes.
-* :func:`check_model`: ``plant.model`` is a regular, well-formed XML file whose root is
-  ``<mujoco>`` and which compiles into a quadmj quadrotor (the body, sites, actuators, numerics
-  and sensors the plant needs). MuJoCo's warnings are captured, so no ``MUJOCO_LOG.TXT``.
+* :func:`check_model`: ``plant.model`` (and ``plant.vehicle``) is a regular, well-formed XML
+  file whose root is ``<mujoco>``, and they compose and compile into a quadmj quadrotor (the
+  body, sites, actuators, numerics and sensors the plant needs). MuJoCo's warnings are
+  captured, so no ``MUJOCO_LOG.TXT``.
 * :func:`estimate` / :func:`check_resources`: the memory an in-memory episode needs and the disk
   the recording needs, against what the machine has.
 
@@ -176,16 +177,53 @@ def check_output_names(out: Path, name: str, source: str, key: str = "name") -> 
             )
 
 
-def check_model(path: Path, source: str, key: str = "plant.model") -> None:
-    """Checks that ``path`` is a regular MJCF file that compiles into a quadmj quadrotor.
+def check_model(
+    path: Path,
+    source: str,
+    key: str = "plant.model",
+    vehicle: Path | None = None,
+    vehicle_source: str | None = None,
+    vehicle_key: str = "plant.vehicle",
+) -> None:
+    """Checks that ``path`` (with ``vehicle`` attached) compiles into a quadmj quadrotor.
 
-    The XML is parsed by Python first (cheap, and it names the line of a syntax error); MuJoCo
-    then compiles it with its warnings captured (no ``MUJOCO_LOG.TXT``), and the plant's own
-    checks find the body, sites, actuators, numerics and sensors it needs.
+    Each file must be a regular, well-formed XML file with a ``<mujoco>`` root (parsed by Python
+    first: cheap, and it names the line of a syntax error); MuJoCo then composes and compiles
+    them with its warnings captured (no ``MUJOCO_LOG.TXT``), and the plant's own checks find the
+    body, sites, actuators, numerics and sensors it needs (one line naming what is missing).
+
+    Args:
+      path: the scene (``plant.model``).
+      source: where ``key`` was set (the file, or the ``--set`` override).
+      vehicle: the vehicle attached into the scene (``plant.vehicle``), if any; a problem of the
+        vehicle, or of the composed model, is reported at ``vehicle_key`` of ``vehicle_source``.
 
     Raises:
-      ConfigError: at ``key`` of ``source``.
+      ConfigError: at ``key`` of ``source`` (or ``vehicle_key``).
     """
+    _check_xml(path, key, source)
+    where, blame = (key, source), path
+    if vehicle is not None:
+        where, blame = (vehicle_key, vehicle_source or source), vehicle
+        _check_xml(vehicle, *where)
+
+    from quadmj.plant import ModelError, Plant, compile_spec, load_spec, vehicle_params
+
+    try:
+        spec = load_spec(path, vehicle)
+        try:
+            model = compile_spec(spec)
+        except ValueError as exc:
+            raise ModelError(f"does not compile: {exc}") from exc
+        vehicle_params(model)
+        Plant(model)
+    except ModelError as exc:
+        problem = f"not a quadmj quadrotor model: {' '.join(str(exc).split())}"
+        raise ConfigError(where[0], f"{blame}: {problem}", where[1]) from None
+
+
+def _check_xml(path: Path, key: str, source: str) -> None:
+    """``path`` is a regular, well-formed XML file whose root is ``<mujoco>``."""
 
     def bad(problem: str) -> ConfigError:
         return ConfigError(key, f"{path}: {problem}", source)
@@ -209,21 +247,6 @@ def check_model(path: Path, source: str, key: str = "plant.model") -> None:
         raise bad(f"cannot read it: {_os_problem(err)}") from None
     if root.tag != "mujoco":
         raise bad(f"expected an MJCF file with a <mujoco> root element, got <{root.tag}>")
-
-    from quadmj.plant import ModelError, Plant, load_spec, mujoco_warnings, vehicle_params
-
-    try:
-        spec = load_spec(path)
-        with mujoco_warnings() as warnings:
-            try:
-                model = spec.compile()
-            except ValueError as exc:
-                detail = " ".join(" ".join([str(exc), *warnings]).split())
-                raise ModelError(f"does not compile: {detail}") from exc
-        vehicle_params(model)
-        Plant(model)
-    except ModelError as exc:
-        raise bad(f"not a quadmj quadrotor model: {' '.join(str(exc).split())}") from None
 
 
 def _nonblocking(path: str, flags: int) -> int:

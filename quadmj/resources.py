@@ -1,4 +1,8 @@
-"""Files that ship inside the quadmj package: the MJCF model, the bundled scenarios and sweeps.
+"""Files that ship inside the quadmj package: the MJCF models, the bundled scenarios and sweeps.
+
+The models are the scene (``assets/scene.xml``: floor, light, sky) and the vehicles
+(``assets/<name>.xml``, one airframe each; :func:`bundled_vehicles`), composed by
+:func:`quadmj.plant.load_spec`.
 
 They live once, at the repository's top level (``assets/``, ``scenarios/``, ``sweeps/``); the build
 installs them as the data packages ``quadmj.assets``, ``quadmj.scenarios`` and ``quadmj.sweeps``,
@@ -34,9 +38,12 @@ __all__ = [
     "asset_path",
     "bundled_scenarios",
     "bundled_sweeps",
+    "bundled_vehicles",
     "default_scene",
+    "default_vehicle",
     "resolve_scenario_target",
     "resolve_sweep_target",
+    "resolve_vehicle",
     "scenario_dir",
     "sweep_dir",
 ]
@@ -48,6 +55,11 @@ BUNDLED_DIR_NAME = "scenarios"
 """The bare name that means "every bundled scenario" when no such directory exists."""
 
 _SUFFIXES = (".yaml", ".yml")
+
+SCENE_FILE = "scene.xml"
+PAPER_VEHICLE = "paper"
+"""The bundled name of the paper's vehicle, whose file is ``assets/quadrotor.xml``."""
+PAPER_VEHICLE_FILE = "quadrotor.xml"
 
 
 def _package_dir(package: str) -> Path:
@@ -68,8 +80,54 @@ def asset_path(name: str) -> Path:
 
 
 def default_scene() -> Path:
-    """The MJCF scene used when a scenario gives no ``plant.model``."""
-    return asset_path("scene.xml")
+    """The MJCF scene used when a scenario gives no ``plant.model`` (floor, light, sky: the
+    vehicle is attached into it)."""
+    return asset_path(SCENE_FILE)
+
+
+def default_vehicle() -> Path:
+    """The vehicle used when a scenario gives neither ``plant.vehicle`` nor ``plant.model``:
+    the paper's (``assets/quadrotor.xml``)."""
+    return asset_path(PAPER_VEHICLE_FILE)
+
+
+def bundled_vehicles() -> dict[str, Path]:
+    """Bundled vehicle name -> MJCF path, sorted by name: ``paper`` (``quadrotor.xml``) and
+    every other ``assets/<name>.xml`` but the scene."""
+    folder = _package_dir(ASSETS_PACKAGE)
+    out = {PAPER_VEHICLE: folder / PAPER_VEHICLE_FILE}
+    for p in folder.iterdir():
+        if p.suffix == ".xml" and p.is_file() and p.name not in (SCENE_FILE, PAPER_VEHICLE_FILE):
+            out[p.stem] = p
+    return dict(sorted(out.items()))
+
+
+def resolve_vehicle(value: str, base_dir: Path, key: str = "plant.vehicle") -> Path:
+    """The vehicle MJCF a scenario names (``plant.vehicle``), as an absolute path.
+
+    A bare name (no directory part, no ``.xml`` suffix) is a bundled vehicle
+    (:func:`bundled_vehicles`); anything else is a path, relative to ``base_dir`` (the scenario
+    file's directory) unless absolute (``~`` is expanded).
+
+    Raises:
+      ConfigError: at ``key``: an unknown name (one line listing the bundled ones) or a path that
+        is not a file.
+    """
+    path = Path(value).expanduser()
+    if path.name == value and path.suffix != ".xml":
+        bundled = bundled_vehicles()
+        if value in bundled:
+            return bundled[value]
+        names = ", ".join(bundled)
+        raise ConfigError(
+            key,
+            f"no bundled vehicle {value!r} (bundled: {names}); or give the path of a vehicle "
+            "MJCF (ending in .xml)",
+        )
+    path = (path if path.is_absolute() else base_dir / path).resolve()
+    if not path.is_file():
+        raise ConfigError(key, f"vehicle file not found: {path}")
+    return path
 
 
 def scenario_dir() -> Path:

@@ -315,17 +315,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         preflight.check_recording_enabled()
         preflight.check_output_dir(out)
     ready = []
-    models_ok: set[Path] = set()
+    models_ok: set[tuple[Path, Path | None]] = set()
     for path, sc in loaded:
         try:
             if out is not None:
                 preflight.check_output_names(
                     out, sc.name, error_source(["name"], path.name, overrides)
                 )
-            if sc.plant.model not in models_ok:
+            if (sc.plant.model, sc.plant.vehicle) not in models_ok:
                 model_source = error_source(["plant.model"], path.name, overrides)
-                preflight.check_model(sc.plant.model, model_source)
-                models_ok.add(sc.plant.model)
+                vehicle_source = error_source(["plant.vehicle"], path.name, overrides)
+                preflight.check_model(
+                    sc.plant.model, model_source, vehicle=sc.plant.vehicle,
+                    vehicle_source=vehicle_source,
+                )  # fmt: skip
+                models_ok.add((sc.plant.model, sc.plant.vehicle))
             duration_source = error_source(["duration", "timestep"], path.name, overrides)
             preflight.check_resources([sc], [duration_source], out, in_memory=False)
             ready.append((path, sc))

@@ -48,7 +48,7 @@ from quadmj._checks import vec3 as _vec3
 from quadmj._yaml import FileProblem, parse_yaml, read_regular_file, regular_file_problem
 from quadmj.errors import ConfigError
 from quadmj.estimation import ALIGNMENTS, EstimatorSettings
-from quadmj.resources import default_scene
+from quadmj.resources import default_scene, default_vehicle, resolve_vehicle
 from quadmj.types import Vec3
 
 __all__ = [
@@ -125,7 +125,12 @@ class PlantConfig:
     """The simulated quadrotor and how it differs from the nominal model.
 
     Attributes:
-      model: absolute path of the MJCF scene (resolved; the default is :data:`DEFAULT_MODEL`).
+      model: absolute path of the MJCF scene (resolved; the default is :data:`DEFAULT_MODEL`,
+        floor and light without a vehicle).
+      vehicle: absolute path of the vehicle MJCF attached into the scene (``plant.vehicle``: a
+        bundled name, :func:`quadmj.resources.bundled_vehicles`, or a path); None when
+        ``model`` is a full scene that holds its vehicle (a ``plant.model`` without
+        ``plant.vehicle``). Without both keys: the paper's vehicle in the shipped scene.
       integrator: MuJoCo integrator, one of :data:`INTEGRATORS`.
       mass_scale: true mass / nominal mass.
       inertia_scale: true / nominal principal inertia, per body axis (x, y, z).
@@ -133,12 +138,14 @@ class PlantConfig:
       drag_factor_scale: true / nominal rotor drag (yaw torque) coefficient.
       rotor_speed_min: lower rotor speed limit [rad/s]; None = the model's value.
       rotor_speed_max: upper rotor speed limit [rad/s]; None = the model's value.
-      motor_time_constant: first-order motor lag [s]; 0 = ideal motors.
+      motor_time_constant: first-order motor lag [s]; 0 = ideal motors; None = the
+        vehicle's own (its ``motor_time_constant`` numeric; ideal motors without one).
       controller_model: which parameters the controller is told: "nominal" (the unmodified
         MJCF) or "actual" (the scaled plant).
     """
 
     model: Path
+    vehicle: Path | None = None
     integrator: str = "RK4"
     mass_scale: float = 1.0
     inertia_scale: Vec3 = (1.0, 1.0, 1.0)
@@ -146,7 +153,7 @@ class PlantConfig:
     drag_factor_scale: float = 1.0
     rotor_speed_min: float | None = None
     rotor_speed_max: float | None = None
-    motor_time_constant: float = 0.0
+    motor_time_constant: float | None = None
     controller_model: str = "nominal"
 
 
@@ -752,10 +759,18 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
 def _plant(section: dict[str, Any], base_dir: Path) -> PlantConfig:
     _check_keys(section, "plant", _schema_keys(PlantConfig))
     model_raw = section.get("model")
+    vehicle_raw = section.get("vehicle")
+    vehicle: Path | None = None
+    if vehicle_raw is not None:
+        vehicle = resolve_vehicle(
+            _string(vehicle_raw, "plant.vehicle", nonempty=True), base_dir, "plant.vehicle"
+        )
     if model_raw is None:
         model = DEFAULT_MODEL
         if not model.is_file():
             raise ConfigError("plant.model", f"default model not found: {model}")
+        if vehicle is None:
+            vehicle = default_vehicle()
     else:
         rel = Path(_string(model_raw, "plant.model", nonempty=True)).expanduser()
         model = (rel if rel.is_absolute() else base_dir / rel).resolve()
@@ -801,6 +816,7 @@ def _plant(section: dict[str, Any], base_dir: Path) -> PlantConfig:
 
     return PlantConfig(
         model=model,
+        vehicle=vehicle,
         integrator=_choice(
             _get(section, PlantConfig, "integrator"), "plant.integrator", INTEGRATORS
         ),
@@ -814,7 +830,7 @@ def _plant(section: dict[str, Any], base_dir: Path) -> PlantConfig:
         ),
         rotor_speed_min=speed_min,
         rotor_speed_max=speed_max,
-        motor_time_constant=_number(
+        motor_time_constant=_optional_number(
             _get(section, PlantConfig, "motor_time_constant"), "plant.motor_time_constant", lo=0.0
         ),
         controller_model=_choice(

@@ -40,7 +40,14 @@ from quadmj.errors import ConfigError, InitialStateError
 from quadmj.estimation import estimate_errors, euler_array
 from quadmj.metrics import OnlineMetrics, evaluate_thresholds
 from quadmj.outputs import RunInterrupted
-from quadmj.plant import Plant, apply_overrides, load_spec, mujoco_warnings, vehicle_params
+from quadmj.plant import (
+    Plant,
+    apply_overrides,
+    compile_spec,
+    load_spec,
+    mujoco_warnings,
+    vehicle_params,
+)
 from quadmj.rotations import quat_from_euler
 from quadmj.scenario import Scenario
 from quadmj.sensors import SensorLayer
@@ -257,11 +264,11 @@ def compile_models(scenario: Scenario, models: ModelCache | None = None):
     key = (scenario.plant, scenario.timestep)
     if models is not None and key in models:
         return models[key]
-    spec = load_spec(scenario.plant.model)
-    nominal = vehicle_params(spec.compile())
+    spec = load_spec(scenario.plant.model, scenario.plant.vehicle)
+    nominal = vehicle_params(compile_spec(spec))
     apply_overrides(spec, scenario.plant, scenario.timestep)
     try:
-        model = spec.compile()
+        model = compile_spec(spec)
     except ValueError as exc:  # e.g. scaled inertia that violates the triangle inequality
         raise ConfigError("plant", f"the overridden model does not compile: {exc}") from exc
     if models is not None:

@@ -29,10 +29,10 @@ from quadmj.rotations import (
 from quadmj.sensors import SensorLayer
 from quadmj.types import Measurement, Reference
 
-VEH = VehicleParams(
+VEH = VehicleParams.plus(
+    0.2125,
     mass=1.169,
     inertia=(0.024, 0.024, 0.032),
-    arm=0.2125,
     thrust_factor=1.41e-5,
     drag_factor=1.84e-6,
     rotor_inertia=7.81e-5,

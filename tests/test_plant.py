@@ -15,6 +15,8 @@ from quadmj.plant import (
     ModelError,
     Plant,
     apply_overrides,
+    compile_spec,
+    load_model,
     load_spec,
     vehicle_params,
 )
@@ -39,11 +41,11 @@ class Overrides:
 def compiled(**kw) -> mujoco.MjModel:
     spec = load_spec()
     apply_overrides(spec, Overrides(**kw), 0.001)
-    return spec.compile()
+    return compile_spec(spec)
 
 
 def test_parameters_read_back_from_the_model():
-    v = vehicle_params(mujoco.MjModel.from_xml_path(str(DEFAULT_SCENE)))
+    v = vehicle_params(load_model())
     assert v.mass == PAPER["m"]
     assert v.inertia == PAPER["I"]
     assert v.arm == pytest.approx(PAPER["l"], abs=1e-15)
@@ -58,7 +60,7 @@ def test_parameters_read_back_from_the_model():
 
 
 def test_hover_keyframe_is_m_g_over_4_and_holds_the_vehicle():
-    m = mujoco.MjModel.from_xml_path(str(DEFAULT_SCENE))
+    m = load_model()
     d = mujoco.MjData(m)
     key = m.keyframe("hover").id
     np.testing.assert_allclose(m.key_ctrl[key], PAPER["m"] * 9.81 / 4, rtol=1e-12)
@@ -252,7 +254,7 @@ def test_overrides_edit_the_spec_and_keep_the_nominal_model_intact():
     assert d.actuator_force[0] == pytest.approx(1.8)
     assert d.qfrc_actuator[5] == pytest.approx(1.8 * 1.1 * PAPER["c"] / (0.9 * PAPER["k"]))
     np.testing.assert_allclose(model.actuator_ctrlrange[0], [0, PAPER["k"] * 800.0**2])
-    nominal = vehicle_params(mujoco.MjModel.from_xml_path(str(DEFAULT_SCENE)))
+    nominal = vehicle_params(load_model())
     assert nominal.mass == PAPER["m"]
 
 
@@ -260,7 +262,7 @@ def test_inconsistent_derived_gear_is_refused():
     spec = load_spec()
     spec.actuator(ACTUATORS[1]).gear = [0, 0, 1, 0, 0, 0.13]  # sign and magnitude wrong
     with pytest.raises(ModelError, match="gear"):
-        vehicle_params(spec.compile())
+        vehicle_params(compile_spec(spec))
 
 
 def test_disturbance_force_accelerates_the_body_as_f_over_m(plant):

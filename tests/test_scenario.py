@@ -157,7 +157,8 @@ def test_minimal_file_fills_every_default(tmp_path: Path, scene: Path) -> None:
     assert s.plant.integrator == "RK4"
     assert s.plant.inertia_scale == (1.0, 1.0, 1.0)
     assert s.plant.rotor_speed_min is None and s.plant.rotor_speed_max is None
-    assert s.plant.motor_time_constant == 0.0
+    assert s.plant.motor_time_constant is None  # the vehicle's own lag (none: ideal motors)
+    assert s.plant.vehicle is None  # plant.model alone: a full scene
     assert s.plant.controller_model == "nominal"
     assert s.sensors == sc.SensorsConfig()
     for name in sc.SENSOR_NAMES:
@@ -296,7 +297,7 @@ def test_top_level_not_a_mapping(tmp_path: Path) -> None:
 def test_unknown_key(tmp_path: Path, scene: Path) -> None:
     message = error(tmp_path, MINIMAL.replace("{model: scene.xml}", "{mas_scale: 2}"))
     assert message.startswith(
-        "s.yaml: plant.mas_scale: unknown key; valid keys: model, integrator, mass_scale, "
+        "s.yaml: plant.mas_scale: unknown key; valid keys: model, vehicle, integrator, mass_scale, "
     )
     message = error(tmp_path, with_lines("duraton: 3"))
     assert message.startswith("s.yaml: duraton: unknown key; valid keys: name, description, ")
@@ -403,7 +404,7 @@ def test_out_of_range(tmp_path: Path, scene: Path) -> None:
     )
     text = MINIMAL.replace("{model: scene.xml}", "{model: scene.xml, motor_time_constant: -1}")
     assert error(tmp_path, text) == (
-        "s.yaml: plant.motor_time_constant: expected a number >= 0, got -1"
+        "s.yaml: plant.motor_time_constant: expected null or a number >= 0, got -1"
     )
 
 

@@ -41,31 +41,86 @@ VELOCITY_SOURCES: tuple[str, ...] = ("none", "oracle", "estimator", "finite_diff
 """Where a controller's velocity comes from (``Controller.velocity_source``)."""
 
 
+PLUS_SPINS: tuple[float, float, float, float] = (-1.0, 1.0, -1.0, 1.0)
+"""The paper's spin directions (rotors 1 and 3 about -zB, 2 and 4 about +zB): see VehicleParams."""
+
+_E3: Vec3 = (0.0, 0.0, 1.0)
+
+
 @dataclass(frozen=True, slots=True)
 class VehicleParams:
     """The vehicle model a controller is told about (read back from the compiled MJCF).
 
+    The rotor geometry is the model's own (``quadmj.plant.vehicle_params`` reads it from the
+    rotor sites and the thrust actuators' gears), for any layout: "+", "X" or asymmetric.
+    Rotor i pushes with f_i along its axis a_i at its hub r_i and spins with the direction
+    s_i; the body wrench it produces is (the mixing matrix, :func:`quadmj.allocation.mixing`)
+
+        force  = f_i a_i
+        torque = f_i (r_i x a_i - s_i kappa a_i),     kappa = c/k
+
+    (a rotor spinning about +a_i drags the body the other way: reaction -s_i c w^2 a_i). The
+    rotor angular momentum is h_r = Ir sum_i s_i w_i a_i.
+
     Attributes:
       mass: total mass m [kg].
       inertia: principal moments (Ix, Iy, Iz) about the CoM in body axes [kg m^2].
-      arm: distance l from the CoM to each rotor axis [m].
       thrust_factor: k in f = k w^2 [N s^2].
       drag_factor: c in |tau| = c w^2 [N m s^2].
       rotor_inertia: Ir of one rotor about its spin axis [kg m^2].
       rotor_speed_min: lower rotor speed limit [rad/s].
       rotor_speed_max: upper rotor speed limit [rad/s].
       gravity: magnitude g of gravity [m/s^2] (acting along -e3).
+      rotor_positions: hub r_i of rotors 1..4 relative to the CoM, body axes [m] (the rotor
+        sites r1..r4).
+      rotor_axes: unit thrust axis a_i of rotors 1..4, body axes (the sites' z axes; (0, 0, 1)
+        for a flat vehicle).
+      rotor_spins: spin direction s_i of rotors 1..4 along its axis: +1 counter-clockwise seen
+        from above (angular velocity along +a_i), -1 clockwise. (AERO_SPEC's reaction sign is
+        -s_i: the sign of the yaw gear.) The paper's: :data:`PLUS_SPINS`.
+      motor_time_constant: the vehicle's first-order motor lag tau [s] (0: ideal motors).
     """
 
     mass: float
     inertia: tuple[float, float, float]
-    arm: float
     thrust_factor: float
     drag_factor: float
     rotor_inertia: float
     rotor_speed_min: float
     rotor_speed_max: float
     gravity: float
+    rotor_positions: tuple[Vec3, Vec3, Vec3, Vec3]
+    rotor_axes: tuple[Vec3, Vec3, Vec3, Vec3] = (_E3, _E3, _E3, _E3)
+    rotor_spins: tuple[float, float, float, float] = PLUS_SPINS
+    motor_time_constant: float = 0.0
+
+    @classmethod
+    def plus(cls, arm: float, **params: Any) -> VehicleParams:
+        """A flat "+" vehicle with the paper's rotor numbering and spins (CONTROL_SPEC 1):
+        r1 = (0, -l, 0) right, r2 = (-l, 0, 0) rear, r3 = (0, l, 0) left, r4 = (l, 0, 0) front.
+
+        Args:
+          arm: the arm length l [m].
+          params: the other fields (mass, inertia, thrust_factor, ...).
+        """
+        positions = ((0.0, -arm, 0.0), (-arm, 0.0, 0.0), (0.0, arm, 0.0), (arm, 0.0, 0.0))
+        return cls(rotor_positions=positions, **params)
+
+    @property
+    def arm(self) -> float:
+        """The mean distance l from the CoM to a rotor axis [m] (the paper's arm length).
+
+        For the paper's controller, whose printed laws use l (e.g. the barrier widths): the
+        allocation never uses it (it inverts the mixing matrix of :attr:`rotor_positions`).
+        Exactly the arm length of a symmetric vehicle (the sum of four equal numbers is exact
+        with ``math.fsum``).
+        """
+        dists = []
+        for (x, y, z), (ax, ay, az) in zip(self.rotor_positions, self.rotor_axes, strict=True):
+            # |r x a| for a unit axis a: the distance from the CoM to the rotor's axis line
+            cx, cy, cz = y * az - z * ay, z * ax - x * az, x * ay - y * ax
+            dists.append(math.sqrt(cx * cx + cy * cy + cz * cz))
+        return math.fsum(dists) / len(dists)
 
     @property
     def kappa(self) -> float:
@@ -84,8 +139,13 @@ class VehicleParams:
 
     @property
     def hover_speed(self) -> float:
-        """Rotor speed at hover sqrt(m g / 4k) [rad/s]."""
+        """Rotor speed at hover sqrt(m g / 4k) [rad/s] (equal rotors: a symmetric vehicle)."""
         return math.sqrt(self.mass * self.gravity / (4.0 * self.thrust_factor))
+
+    @property
+    def thrust_to_weight(self) -> float:
+        """Largest collective thrust over weight, 4 k w_max^2 / (m g)."""
+        return 4.0 * self.force_max / (self.mass * self.gravity)
 
 
 class Controller:

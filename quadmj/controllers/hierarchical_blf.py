@@ -36,7 +36,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from quadmj import _checks as checks
-from quadmj.allocation import allocate
+from quadmj.allocation import allocate, allocator, is_paper_layout
 from quadmj.controllers.base import Controller, VehicleParams
 from quadmj.errors import InitialStateError
 from quadmj.rotations import TWO_PI, euler_from_quat, log_cosh, second_order_zoh, wrap_angle
@@ -176,6 +176,12 @@ class HierarchicalBLF(Controller):
         self._ik = 1.0 / vehicle.thrust_factor
         self._alloc = (vehicle.arm, vehicle.kappa, vehicle.force_min, vehicle.force_max)
         self._arm2, self._kappa4 = 2.0 * vehicle.arm, 4.0 * vehicle.kappa  # allocate's divisors
+        # The paper's "+" layout takes the allocation written out below (allocate's expressions);
+        # any other layout the general inverse of its own mixing matrix (quadmj.allocation).
+        self._plus = is_paper_layout(vehicle)
+        self._allocate = allocator(vehicle)
+        # rotor spin directions along +zB for h_r (exact: the paper's -w1 + w2 - w3 + w4)
+        self._spins = tuple(float(s) for s in vehicle.rotor_spins)
         self._b_alpha = 1 - self._a_alpha
         self._crossed = False
         self._signals: tuple[float, ...] = ()
@@ -392,11 +398,12 @@ class HierarchicalBLF(Controller):
             ik = self._ik
             f1, f2, f3, f4 = self._prev_forces
             # w_i = sqrt(max(f_i, 0) / k) (max written out: the builtin is slow here)
+            s1, s2, s3, s4 = self._spins
             hr = self._ir * (
-                -sqrt((0.0 if f1 < 0.0 else f1) * ik)
-                + sqrt((0.0 if f2 < 0.0 else f2) * ik)
-                - sqrt((0.0 if f3 < 0.0 else f3) * ik)
-                + sqrt((0.0 if f4 < 0.0 else f4) * ik)
+                s1 * sqrt((0.0 if f1 < 0.0 else f1) * ik)
+                + s2 * sqrt((0.0 if f2 < 0.0 else f2) * ik)
+                + s3 * sqrt((0.0 if f3 < 0.0 else f3) * ik)
+                + s4 * sqrt((0.0 if f4 < 0.0 else f4) * ik)
             )
             gx += hr * qr
             gy -= hr * pr
@@ -405,27 +412,31 @@ class HierarchicalBLF(Controller):
         ty = gy + iy * ad_q - ke1 * oe_q - cf * e_theta / dt_
         tz = gz + iz * ad_r - ke2 * oe_r - (cf / ct) * e_psi
         # allocation: M^-1 (T, tau) (6.1), as allocate(); the priority (6.2) when it saturates
-        arm2 = self._arm2  # 2 l
-        a = 0.25 * thrust
-        fx = tx / arm2
-        fy = ty / arm2
-        fz = tz / self._kappa4  # 4 kappa
-        arm, kappa, f_min, f_max = self._alloc
-        r1, r2, r3, r4 = a - fx + fz, a + fy - fz, a + fx + fz, a - fy - fz
-        if (
-            r1 >= f_min
-            and r2 >= f_min
-            and r3 >= f_min
-            and r4 >= f_min
-            and r1 <= f_max
-            and r2 <= f_max
-            and r3 <= f_max
-            and r4 <= f_max
-        ):
-            forces = (r1, r2, r3, r4)
-            sat = 0.0
-        else:  # (or a NaN): allocate decides, with its own min/max
-            forces, _, saturated = allocate(thrust, tx, ty, tz, arm, kappa, f_min, f_max)
+        if self._plus:
+            arm2 = self._arm2  # 2 l
+            a = 0.25 * thrust
+            fx = tx / arm2
+            fy = ty / arm2
+            fz = tz / self._kappa4  # 4 kappa
+            arm, kappa, f_min, f_max = self._alloc
+            r1, r2, r3, r4 = a - fx + fz, a + fy - fz, a + fx + fz, a - fy - fz
+            if (
+                r1 >= f_min
+                and r2 >= f_min
+                and r3 >= f_min
+                and r4 >= f_min
+                and r1 <= f_max
+                and r2 <= f_max
+                and r3 <= f_max
+                and r4 <= f_max
+            ):
+                forces = (r1, r2, r3, r4)
+                sat = 0.0
+            else:  # (or a NaN): allocate decides, with its own min/max
+                forces, _, saturated = allocate(thrust, tx, ty, tz, arm, kappa, f_min, f_max)
+                sat = float(saturated)
+        else:  # any other layout: the inverse of its own mixing matrix, same priority
+            forces, (r1, r2, r3, r4), saturated = self._allocate(thrust, tx, ty, tz)
             sat = float(saturated)
         self._prev_forces = forces
         # signals of this tick (before the state update): tick_signals() order, the auxiliary

@@ -34,7 +34,7 @@ import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
-from quadmj.allocation import allocate
+from quadmj.allocation import allocator
 from quadmj.controllers.base import Controller, VehicleParams
 from quadmj.types import Measurement, Oracle, Reference, Vec3
 
@@ -74,7 +74,8 @@ class _Lee(Controller):
         g, vh = self.gains, vehicle
         self._kx, self._kv, self._kR, self._kW = g["kx"], g["kv"], g["kR"], g["kW"]
         self._m, self._mg, self._J = vh.mass, vh.mass * vh.gravity, vh.inertia
-        self._alloc = (vh.arm, vh.kappa, vh.force_min, vh.force_max)
+        # the vehicle's allocation (quadmj.allocation; the paper's "+": allocate, bit for bit)
+        self._allocate = allocator(vh)
 
     def _velocity_estimate(self, meas: Measurement) -> Vec3:
         return self._velocity
@@ -145,7 +146,7 @@ class _Lee(Controller):
         M0 = -kR0 * eR0 - kW0 * eW0 + (om1 * Jw2 - om2 * Jw1) - J0 * (om1 * wd2 - om2 * wd1)
         M1 = -kR1 * eR1 - kW1 * eW1 + (om2 * Jw0 - om0 * Jw2) - J1 * (om2 * wd0 - om0 * wd2)
         M2 = -kR2 * eR2 - kW2 * eW2 + (om0 * Jw1 - om1 * Jw0) - J2 * (om0 * wd1 - om1 * wd0)
-        forces, raw, sat = allocate(f, M0, M1, M2, *self._alloc)
+        forces, raw, sat = self._allocate(f, M0, M1, M2)
         # Z-Y-X Euler angles of Rd = [b1d b2d b3d] (columns)
         r20 = b1d2 if b1d2 < 1.0 else 1.0  # max(-1.0, min(1.0, Rd20))
         r20 = r20 if r20 > -1.0 else -1.0
