@@ -3,7 +3,7 @@
 
   Parameter sets: J. Foerster, "System Identification of the Crazyflie 2.0 Nano Quadrocopter",
   B.Sc. thesis, ETH Zurich, 2015 (inertia, torque-to-thrust ratio), and RotorPy
-  (spencerfolk/rotorpy, rotorpy/vehicles/crazyflie_params.py: thrust factor, rotor speed range,
+  (spencerfolk/rotorpy at 9b760b8, rotorpy/vehicles/crazyflie_params.py: thrust factor, speed range,
   arm, rotor drag, induced inflow, motor time constant), with the mass of gym-pybullet-drones'
   cf2x.urdf (27 g, Bitcraze's take-off weight). RotorPy's own inertia (1.43, 1.43, 2.89)e-5 kg m^2
   is not physical (Ixx + Iyy < Izz; MuJoCo refuses it) and its yaw moment coefficient k_m 7.8e-10
@@ -49,8 +49,9 @@
     <numeric name="rotor_inertia" data="2.3135416666666663e-08"/>
     <!-- w_min, w_max [rad/s]: RotorPy rotor_speed_min 0, rotor_speed_max 2500 -->
     <numeric name="rotor_speed_range" data="0 2500"/>
-    <!-- tau [s], first-order motor lag: RotorPy tau_m 0.072 (RotorPy lags the rotor speed, quadmj
-         the thrust: docs/vehicles.md) -->
+    <!-- tau [s], first-order motor lag: RotorPy tau_m 0.072 (its commit 2499cab, "more realistic
+         tau_m for the Crazyflie", citing Eschmann, Albani, Loianno 2024, arXiv 2404.07837; it was
+         0.005 before). RotorPy lags the rotor speed, quadmj the thrust: docs/vehicles.md -->
     <numeric name="motor_time_constant" data="0.072"/>
     <!-- R_r [m]: not in RotorPy; RotorS crazyflie2.xacro radius_rotor 0.0225 (45 mm propellers) -->
     <numeric name="rotor_radius" data="0.0225"/>

@@ -1,8 +1,9 @@
 <!--
   quadmj vehicle: Ascending Technologies (AscTec) Hummingbird, "+" layout, x forward, y left, z up.
 
-  Parameter sets: RotorPy (spencerfolk/rotorpy, rotorpy/vehicles/hummingbird_params.py: mass,
-  inertia, k, c, rotor drag, induced inflow, frame drag, motor time constant, rotor radius) and
+  Parameter sets: RotorPy (spencerfolk/rotorpy at 9b760b8, rotorpy/vehicles/hummingbird_params.py:
+  mass, inertia, k, c, rotor drag, induced inflow, translational lift, frame drag, motor time
+  constant, rotor radius) and
   RotorS (ethz-asl/rotors_simulator, rotors_description/urdf/hummingbird.xacro: the "+" geometry,
   the spin directions, the rotor speed limit and the rotor inertia). RotorPy's file places its
   four rotors at d (+-1/sqrt2, +-1/sqrt2) ("X"), but the Hummingbird is a "+" airframe: RotorS
@@ -55,8 +56,9 @@
     <numeric name="rotor_drag" data="1.19e-04"/>
     <!-- k_z [kg/rad], induced inflow: RotorPy k_z 2.32e-04 -->
     <numeric name="induced_inflow" data="2.32e-04"/>
-    <!-- k_h [kg/m], translational lift: RotorPy hummingbird_params.py has none (0) -->
-    <numeric name="translational_lift" data="0"/>
+    <!-- k_h [kg/m], translational lift: RotorPy k_h 3.39e-3 (added in RotorPy commit 7e74ea7,
+         "Added translational lift effect") -->
+    <numeric name="translational_lift" data="3.39e-03"/>
     <!-- k_flap [kg m/rad], blade flapping: RotorPy k_flap 0.0 (RotorS's rolling_moment_coefficient
          1e-6 is a moment along the in-plane airspeed, not this term: docs/vehicles.md) -->
     <numeric name="flapping" data="0"/>

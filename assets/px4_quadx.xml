@@ -7,7 +7,7 @@
   SIH_T_TAU) and the physics that uses them (sih.cpp, generate_force_and_torques: thrust
   T_MAX u_i, roll moment L_ROLL T_MAX (-u0 + u1 + u2 - u3), pitch L_PITCH T_MAX (u0 - u1 + u2 - u3),
   yaw Q_MAX (u0 + u1 - u2 - u3), in PX4's front-right-down body frame), with RotorPy's port
-  (spencerfolk/rotorpy, rotorpy/vehicles/px4_params/sihsim_quadx.py) for what SIH does not have: a
+  (spencerfolk/rotorpy at 9b760b8, rotorpy/vehicles/px4_sihsim_quadx_params.py) for what SIH lacks: a
   rotor speed (SIH's throttle u in [0, 1] is linear in thrust; RotorPy maps full throttle to
   1000 rad/s, so k = SIH_T_MAX / 1000^2 and c = SIH_Q_MAX / 1000^2) and a quadratic frame drag.
   RotorPy places the rotors at (+-0.17, +-0.17) m; SIH's own moment arms are 0.2 m (SIH_L_ROLL,
