@@ -9,7 +9,10 @@ against primary numbers) and against MuJoCo's own physics (actuator wrench, hove
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 import math
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -302,3 +305,43 @@ def test_steps_stably_under_pseudo_random_controls(path: Path):
     assert np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()
     assert data.time == pytest.approx(0.5)
     assert np.abs(data.qvel).max() > 0  # it did move
+
+
+@functools.cache
+def _table_script():
+    """docs/make_vehicle_table.py as a module (registered, as dataclasses need)."""
+    path = ASSETS.parent / "docs" / "make_vehicle_table.py"
+    spec = importlib.util.spec_from_file_location("make_vehicle_table", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_docs_vehicle_tables_are_computed_from_the_files():
+    script = _table_script()
+    assert script.main(["--check"]) == 0, "run python docs/make_vehicle_table.py --write"
+    for path in VEHICLE_FILES:
+        assert f"`{path.stem}`" in (ASSETS.parent / "docs" / "vehicles.md").read_text()
+
+
+@pytest.mark.parametrize("path", VEHICLE_FILES, ids=IDS)
+def test_documented_angular_acceleration_is_the_closed_form(path: Path):
+    """The doc's linear programme against the symmetric layouts' closed form."""
+    script = _table_script()
+    v = script.read_vehicle(path)
+    model = load(path)
+    mass = model.body_mass[airframe(model)]
+    inertia = model.body_inertia[airframe(model)]
+    k = numeric(model, "thrust_factor")[0]
+    c = numeric(model, "drag_factor")[0]
+    w_min, w_max = numeric(model, "rotor_speed_range")
+    f_h = mass * 9.81 / 4
+    delta = min(f_h - k * w_min**2, k * w_max**2 - f_h)
+    arm = float(np.hypot(*model.site("r1").pos[:2]))
+    lever = {"+": 2 * arm, "X": 4 * arm / math.sqrt(2)}[TRUTH[path.stem]["layout"]]
+    yaw = 4 * c / k * delta
+    expected = [lever * delta / inertia[0], lever * delta / inertia[1], yaw / inertia[2]]
+    np.testing.assert_allclose(script.derive(v).max_alpha, expected, rtol=1e-7)
+    assert script.derive(v).hover_speed == pytest.approx(math.sqrt(f_h / k), rel=1e-12)
