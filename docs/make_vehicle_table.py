@@ -63,6 +63,7 @@ class Alternative:
     mass: float | None = None
     inertia: tuple[float, float, float] | None = None
     arm_scale: float | None = None  # hub positions scaled by this factor
+    yaw_deg: float = 0.0  # hub positions turned about z by this angle (a "+" by 45: an "X")
     k: float | None = None
     c_over_k: float | None = None
     w_max: float | None = None
@@ -86,6 +87,7 @@ ALTERNATIVES = (
     ),
     Alternative("crazyflie", "tau 0.005 s (RotorPy before 2499cab)", motor_time_constant=0.005),
     Alternative("hummingbird", "w_max 1500 rad/s (RotorPy)", w_max=1500),
+    Alternative("hummingbird", 'rotors at "X" (RotorPy rotor_pos)', yaw_deg=45.0),
     Alternative(
         "hummingbird",
         "RotorS set: m 0.68 kg, I (7, 7, 12)e-3 kg m^2, k 8.54858e-6 N s^2, c/k 0.016 m, "
@@ -111,11 +113,16 @@ def apply(v: Vehicle, alt: Alternative) -> Vehicle:
         numerics["motor_time_constant"] = (alt.motor_time_constant,)
     if alt.rotor_drag is not None:
         numerics["rotor_drag"] = (alt.rotor_drag,)
+    rotors = v.rotors if alt.arm_scale is None else v.rotors * alt.arm_scale
+    turn = math.radians(alt.yaw_deg)
+    rz = np.array(
+        [[math.cos(turn), -math.sin(turn), 0.0], [math.sin(turn), math.cos(turn), 0.0], [0, 0, 1]]
+    )
     return replace(
         v,
         mass=v.mass if alt.mass is None else alt.mass,
         inertia=v.inertia if alt.inertia is None else alt.inertia,
-        rotors=v.rotors if alt.arm_scale is None else v.rotors * alt.arm_scale,
+        rotors=rotors @ rz.T,
         k=k,
         c=c,
         w_max=w_max,
