@@ -2,7 +2,7 @@
 
 A vehicle's mixing matrix M (rows T, tau_x, tau_y, tau_z, columns f1..f4) comes from its rotor
 geometry (:func:`mixing`, from :class:`~quadmj.controllers.base.VehicleParams`): column i is
-(a_iz, r_i x a_i - s_i kappa a_i), the collective thrust along zB and the body torque of one
+(a_iz, r_i x a_i + s_i kappa a_i), the collective thrust along zB and the body torque of one
 newton on rotor i. :func:`allocator` returns the vehicle's allocation function; it applies M^-1
 and, when a rotor would leave [f_min, f_max], the priority thrust > roll/pitch > yaw
 (CONTROL_SPEC 6.2), written for a general M (:class:`Allocator`).
@@ -106,7 +106,7 @@ def mixing(vehicle: VehicleParams) -> np.ndarray:
     """The vehicle's 4x4 mixing matrix M, (T, tau_x, tau_y, tau_z) = M (f1, f2, f3, f4).
 
     Column i: rotor i's thrust along zB and torque about the CoM per newton of its thrust,
-    (a_iz, r_i x a_i - s_i kappa a_i) (:class:`~quadmj.controllers.base.VehicleParams`). T is
+    (a_iz, r_i x a_i + s_i kappa a_i) (:class:`~quadmj.controllers.base.VehicleParams`). T is
     the collective along zB: a tilted rotor's sideways force is not allocated (it is zero for
     flat vehicles).
     """
@@ -116,19 +116,19 @@ def mixing(vehicle: VehicleParams) -> np.ndarray:
         vehicle.rotor_positions, vehicle.rotor_axes, vehicle.rotor_spins, strict=True
     ):
         rv, av = np.asarray(r, dtype=float), np.asarray(a, dtype=float)
-        cols.append(np.concatenate(([av[2]], np.cross(rv, av) - s * kappa * av)))
+        cols.append(np.concatenate(([av[2]], np.cross(rv, av) + s * kappa * av)))
     return np.array(cols).T
 
 
 def is_paper_layout(vehicle: VehicleParams) -> bool:
     """True when the rotor geometry is exactly the paper's "+" (CONTROL_SPEC 1): hubs
-    (0, -l), (-l, 0), (0, l), (l, 0) at any height, axes +zB, spins (-1, 1, -1, 1)."""
+    (0, -l), (-l, 0), (0, l), (l, 0) at any height, axes +zB, spin signs (+1, -1, +1, -1)."""
     (x1, y1, _), (x2, y2, _), (x3, y3, _), (x4, y4, _) = vehicle.rotor_positions
     arm = y3
     return (
         arm > 0.0
         and all(a == (0.0, 0.0, 1.0) for a in vehicle.rotor_axes)
-        and tuple(vehicle.rotor_spins) == (-1.0, 1.0, -1.0, 1.0)
+        and tuple(vehicle.rotor_spins) == (1.0, -1.0, 1.0, -1.0)
         and (x1, y1, x2, y2, x3, x4, y4) == (0.0, -arm, -arm, 0.0, 0.0, arm, 0.0)
     )
 

@@ -53,8 +53,9 @@ NUMERIC_W = "rotor_speed_range"
 NUMERIC_TAU = "motor_time_constant"
 """Optional numeric: the vehicle's first-order motor lag [s] (absent: ideal motors)."""
 REQUIRED_NUMERICS = (NUMERIC_K, NUMERIC_C, NUMERIC_IR, NUMERIC_W)
-# The paper's spin direction of each rotor along +zB: 1 and 3 clockwise seen from above (-zB),
-# 2 and 4 ccw. Any vehicle's come from the sign of its yaw gears (vehicle_params).
+# The paper's rotors' angular-velocity direction along +zB (-s_i of VehicleParams.rotor_spins):
+# 1 and 3 clockwise seen from above (-zB), 2 and 4 ccw. Any vehicle's come from the sign of its
+# yaw gears (vehicle_params).
 SPIN = (-1.0, 1.0, -1.0, 1.0)
 
 _STAGE_VEL = mujoco.mjtStage.mjSTAGE_VEL
@@ -137,7 +138,7 @@ def _sync_derived(spec: mujoco.MjSpec, actuator_gain: float = 1.0) -> None:
             raise ModelError(f"the model has no actuator '{name}'")
         spin = _spin_of_gear(float(act.gear[5]), name)
         # Reaction to the rotor's drag opposes its spin: +c w^2 for a rotor spinning about -zB.
-        act.gear = [0.0, 0.0, 1.0, 0.0, 0.0, -spin * kappa]
+        act.gear = [0.0, 0.0, 1.0, 0.0, 0.0, spin * kappa]
         f_min = k * w_min**2 / actuator_gain
         f_max = k * w_max**2 / actuator_gain
         act.ctrlrange = [f_min, f_max]
@@ -145,13 +146,13 @@ def _sync_derived(spec: mujoco.MjSpec, actuator_gain: float = 1.0) -> None:
 
 
 def _spin_of_gear(yaw_gear: float, name: str) -> float:
-    """A rotor's spin direction along its axis from its yaw gear -s c/k (see VehicleParams)."""
+    """A rotor's spin sign s (+1 clockwise from above) from its yaw gear s c/k (VehicleParams)."""
     if not yaw_gear or not math.isfinite(yaw_gear):
         raise ModelError(
             f"actuator {name}: its yaw gear (6th gear entry) must be +-c/k, with the sign of the "
             f"rotor's drag reaction, got {yaw_gear!r}"
         )
-    return -1.0 if yaw_gear > 0.0 else 1.0
+    return 1.0 if yaw_gear > 0.0 else -1.0
 
 
 def _parse(path: str | Path) -> mujoco.MjSpec:
@@ -440,7 +441,7 @@ def vehicle_params(model: mujoco.MjModel, check: bool = True) -> VehicleParams:
 
     The rotor geometry comes from the model: the hub r_i and axis a_i of rotor i are the
     position and z axis of site ``r{i}`` in the vehicle body's frame (whose origin is the CoM),
-    its spin s_i the opposite of the sign of the actuator's yaw gear (-s_i c/k).
+    its spin sign s_i the sign of the actuator's yaw gear (s_i c/k).
 
     Args:
       model: compiled quadmj vehicle (:func:`check_parts`).
@@ -484,7 +485,7 @@ def vehicle_params(model: mujoco.MjModel, check: bool = True) -> VehicleParams:
                 raise ModelError(f"rotor site '{name}': its z axis (the thrust) must point up")
         gain = float(model.actuator_gainprm[act_ids[0], 0])
         for a, spin in zip(act_ids, spins, strict=True):
-            want = np.array([0, 0, 1, 0, 0, -spin * c / k])
+            want = np.array([0, 0, 1, 0, 0, spin * c / k])
             if not np.allclose(model.actuator_gear[a], want, rtol=1e-12, atol=1e-15):
                 raise ModelError(
                     f"actuator {model.actuator(a).name}: gear {model.actuator_gear[a]} does not "
@@ -554,10 +555,11 @@ class Plant:
         self._ir = self.vehicle.rotor_inertia
         self._gain = gain
         vh = self.vehicle
-        # Rotor gyroscopics (set_controls): h_r = Ir sum_i s_i w_i a_i. Flat vehicles (every axis
-        # +zB, the paper's included) take the scalar path h_r e3 with the spins as written
-        # (multiplying by +-1.0 is exact: the paper's -w1 + w2 - w3 + w4 bit for bit).
-        self._spins = tuple(float(x) for x in vh.rotor_spins)
+        # Rotor gyroscopics (set_controls): h_r = -Ir sum_i s_i w_i a_i, i.e. Ir sum_i d_i w_i a_i
+        # with d_i = -s_i the direction of rotor i's angular velocity along a_i. Flat vehicles
+        # (every axis +zB, the paper's included) take the scalar path h_r e3 (multiplying by
+        # +-1.0 is exact: the paper's -w1 + w2 - w3 + w4 bit for bit).
+        self._spins = tuple(-float(x) for x in vh.rotor_spins)
         self._flat = all(a == (0.0, 0.0, 1.0) for a in vh.rotor_axes)
         self._axes = vh.rotor_axes
         if is_paper_layout(vh):
@@ -671,7 +673,8 @@ class Plant:
         f4 = g * (hi if hi < f4 else f4)
         self.forces = (f1, f2, f3, f4)
         # Rotor gyroscopics, CONTROL_SPEC 2.2/2.3: tau_g = -Omega x (h_r e3) = h_r (-q, p, 0),
-        # h_r = Ir sum_i s_i w_i with s_i the spin sign along +zB, w_i = sqrt(max(f_i, 0) / k).
+        # h_r = Ir sum_i d_i w_i with d_i = -s_i the spin direction along +zB (s1..s4 below),
+        # w_i = sqrt(max(f_i, 0) / k).
         # Free-joint angular dofs are in the body frame, so the torque is written straight into
         # their qfrc_applied entries.
         ik = self._inv_k
@@ -686,7 +689,7 @@ class Plant:
         if self._flat:
             h = self._ir * (s1 * w1 + s2 * w2 + s3 * w3 + s4 * w4)
             tx, ty, tz = -h * om[1], h * om[0], 0.0
-        else:  # tilted rotors: h_r = Ir sum_i s_i w_i a_i, tau_g = -Omega x h_r
+        else:  # tilted rotors: h_r = Ir sum_i d_i w_i a_i, tau_g = -Omega x h_r
             ir = self._ir
             hx = hy = hz = 0.0
             spins, speeds = (s1, s2, s3, s4), (w1, w2, w3, w4)

@@ -144,12 +144,12 @@ def test_each_vehicle_mixing_matrix_is_mujocos_actuator_wrench(name, own_vehicle
         vh = vehicle_params(model)
         m = mixing(vh)
         gain = float(model.actuator_gainprm[0, 0])
+        half = 0.5 * float(model.actuator_ctrlrange[0, 1])  # inside the limits: not clipped
         for i in range(4):
             ctrl = np.zeros(4)
-            ctrl[i] = 1.0 / gain  # one newton of thrust on rotor i
-            np.testing.assert_allclose(
-                m[:, i], _wrench(model, ctrl), rtol=0, atol=1e-12, err_msg=vname
-            )
+            ctrl[i] = half
+            got = _wrench(model, ctrl) / (half * gain)  # per newton of thrust on rotor i
+            np.testing.assert_allclose(m[:, i], got, rtol=1e-12, atol=1e-12, err_msg=vname)
 
 
 def test_hover_thrust_is_m_g_on_every_vehicle_and_holds_it(own_vehicles):
@@ -236,10 +236,10 @@ def test_geometry_comes_from_the_model(own_vehicles):
         vh.rotor_positions, [(d, -d, 0), (-d, -d, 0), (-d, d, 0), (d, d, 0)], atol=1e-15
     )
     assert vh.rotor_axes == ((0.0, 0.0, 1.0),) * 4
-    assert vh.rotor_spins == (-1.0, 1.0, -1.0, 1.0)
+    assert vh.rotor_spins == (1.0, -1.0, 1.0, -1.0)
     assert vh.arm == pytest.approx(0.2125, rel=1e-15) and not is_paper_layout(vh)
     odd = vehicle_params(load_model(vehicle=own_vehicles["odd"]))
-    assert odd.rotor_spins == (1.0, -1.0, 1.0, -1.0)
+    assert odd.rotor_spins == (-1.0, 1.0, -1.0, 1.0)
     s = math.sin(0.05)
     np.testing.assert_allclose(odd.rotor_axes[0], (0.0, -s, math.cos(0.05)), atol=1e-12)
 
@@ -253,7 +253,7 @@ def test_gyroscopic_torque_per_rotor_from_its_spin(own_vehicles):
         f = np.array([0.2, 0.35, 0.5, 0.65]) * vh.force_max
         plant.set_controls(f / plant.model.actuator_gainprm[0, 0])
         w = np.sqrt(f / vh.thrust_factor)
-        h = sum(
+        h = -sum(  # s = +1 spins clockwise seen from above: about -a
             vh.rotor_inertia * s * wi * np.array(a)
             for s, wi, a in zip(vh.rotor_spins, w, vh.rotor_axes, strict=True)
         )
@@ -506,3 +506,22 @@ def test_vehicle_params_plus_is_the_paper_layout():
         gravity=9.81,
     )
     assert vh == vehicle_params(load_model())
+
+
+def test_the_recordings_3d_view_draws_each_vehicle_from_its_geoms(own_vehicles):
+    from quadmj.recording.vehicle import _Vehicle
+
+    for name, path in _all_vehicles(own_vehicles).items():
+        model = load_model(vehicle=path)
+        vh = vehicle_params(model)
+        drawn = _Vehicle.from_model(model)
+        bid = Plant(model).body_id
+        visible = {
+            mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
+            for g in range(model.ngeom)
+            if model.geom_bodyid[g] == bid and model.geom_group[g] < 3 and model.geom_rgba[g, 3] > 0
+        }
+        assert {leaf for leaf, _ in drawn.geoms} == visible, name
+        np.testing.assert_allclose(drawn.rotor_pos, vh.rotor_positions, atol=1e-15)
+        np.testing.assert_allclose(drawn.rotor_axis, vh.rotor_axes, atol=1e-12)
+        assert drawn.size == pytest.approx(max(np.linalg.norm(vh.rotor_positions, axis=1)))

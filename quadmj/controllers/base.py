@@ -41,8 +41,8 @@ VELOCITY_SOURCES: tuple[str, ...] = ("none", "oracle", "estimator", "finite_diff
 """Where a controller's velocity comes from (``Controller.velocity_source``)."""
 
 
-PLUS_SPINS: tuple[float, float, float, float] = (-1.0, 1.0, -1.0, 1.0)
-"""The paper's spin directions (rotors 1 and 3 about -zB, 2 and 4 about +zB): see VehicleParams."""
+PLUS_SPINS: tuple[float, float, float, float] = (1.0, -1.0, 1.0, -1.0)
+"""The paper's spin signs: rotors 1 and 3 clockwise seen from above, 2 and 4 counter-clockwise."""
 
 _E3: Vec3 = (0.0, 0.0, 1.0)
 
@@ -53,14 +53,16 @@ class VehicleParams:
 
     The rotor geometry is the model's own (``quadmj.plant.vehicle_params`` reads it from the
     rotor sites and the thrust actuators' gears), for any layout: "+", "X" or asymmetric.
-    Rotor i pushes with f_i along its axis a_i at its hub r_i and spins with the direction
-    s_i; the body wrench it produces is (the mixing matrix, :func:`quadmj.allocation.mixing`)
+    Rotor i pushes with f_i along its axis a_i at its hub r_i and has the spin sign s_i
+    (AERO_SPEC 1, docs/vehicles.md: +1 clockwise seen from above, i.e. spinning about -a_i,
+    whose drag reaction on the body is +c w^2 about +a_i; the sign of the yaw gear). The body
+    wrench it produces is (the mixing matrix, :func:`quadmj.allocation.mixing`)
 
         force  = f_i a_i
-        torque = f_i (r_i x a_i - s_i kappa a_i),     kappa = c/k
+        torque = f_i (r_i x a_i + s_i kappa a_i),     kappa = c/k
 
-    (a rotor spinning about +a_i drags the body the other way: reaction -s_i c w^2 a_i). The
-    rotor angular momentum is h_r = Ir sum_i s_i w_i a_i.
+    and the rotors' angular momentum is h_r = -Ir sum_i s_i w_i a_i (CONTROL_SPEC 2.2's
+    Ir(-w1 + w2 - w3 + w4) for the paper's spins (+1, -1, +1, -1)).
 
     Attributes:
       mass: total mass m [kg].
@@ -75,9 +77,9 @@ class VehicleParams:
         sites r1..r4).
       rotor_axes: unit thrust axis a_i of rotors 1..4, body axes (the sites' z axes; (0, 0, 1)
         for a flat vehicle).
-      rotor_spins: spin direction s_i of rotors 1..4 along its axis: +1 counter-clockwise seen
-        from above (angular velocity along +a_i), -1 clockwise. (AERO_SPEC's reaction sign is
-        -s_i: the sign of the yaw gear.) The paper's: :data:`PLUS_SPINS`.
+      rotor_spins: spin sign s_i of rotors 1..4 (+1 clockwise seen from above, -1
+        counter-clockwise): the sign of its reaction torque about a_i and of its yaw gear.
+        The paper's: :data:`PLUS_SPINS`.
       motor_time_constant: the vehicle's first-order motor lag tau [s] (0: ideal motors).
     """
 

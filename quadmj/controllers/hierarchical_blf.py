@@ -180,8 +180,9 @@ class HierarchicalBLF(Controller):
         # any other layout the general inverse of its own mixing matrix (quadmj.allocation).
         self._plus = is_paper_layout(vehicle)
         self._allocate = allocator(vehicle)
-        # rotor spin directions along +zB for h_r (exact: the paper's -w1 + w2 - w3 + w4)
-        self._spins = tuple(float(s) for s in vehicle.rotor_spins)
+        # rotor angular-velocity directions -s_i along +zB for h_r (exact: the paper's
+        # -w1 + w2 - w3 + w4)
+        self._spins = tuple(-float(s) for s in vehicle.rotor_spins)
         self._b_alpha = 1 - self._a_alpha
         self._crossed = False
         self._signals: tuple[float, ...] = ()
