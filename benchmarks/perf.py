@@ -77,7 +77,7 @@ import mujoco
 import numpy as np
 
 from quadmj.outputs import RunOutputs
-from quadmj.plant import apply_overrides, load_spec
+from quadmj.plant import apply_overrides, compile_spec, load_spec
 from quadmj.recording import write_recording
 from quadmj.scenario import SensorConfig, SensorsConfig, load_scenario
 from quadmj.sensors import SensorLayer
@@ -565,9 +565,9 @@ def model_layout(sc):
 
 
 def _euler_model(sc) -> mujoco.MjModel:
-    spec = load_spec(sc.plant.model)
+    spec = load_spec(sc.plant.model, sc.plant.vehicle)
     apply_overrides(spec, replace(sc.plant, integrator="Euler"), sc.timestep)
-    return spec.compile()
+    return compile_spec(spec)
 
 
 def measure_all(

@@ -525,3 +525,36 @@ def test_the_recordings_3d_view_draws_each_vehicle_from_its_geoms(own_vehicles):
         np.testing.assert_allclose(drawn.rotor_pos, vh.rotor_positions, atol=1e-15)
         np.testing.assert_allclose(drawn.rotor_axis, vh.rotor_axes, atol=1e-12)
         assert drawn.size == pytest.approx(max(np.linalg.norm(vh.rotor_positions, axis=1)))
+
+
+def test_plant_model_is_a_full_custom_scene_or_a_scene_to_attach_into(tmp_path, own_vehicles):
+    from quadmj.simulate import compile_models
+
+    scene = (REPO / "assets" / "scene.xml").read_text()
+    full = tmp_path / "full.xml"  # a scene that holds its vehicle, as before plant.vehicle
+    full.write_text(
+        scene.replace(
+            '<mujoco model="quadrotor scene">',
+            f'<mujoco model="quadrotor scene">\n  <include file="{own_vehicles["xquad"]}"/>',
+        )
+    )
+    sc = load_scenario(HOVER, [f"plant.model={full}"])
+    assert sc.plant.vehicle is None
+    _, model = compile_models(sc)
+    want = compile_models(load_scenario(HOVER, [f"plant.vehicle={own_vehicles['xquad']}"]))[1]
+    assert np.array_equal(model.site_pos, want.site_pos) and model.nbody == want.nbody == 2
+    # a scene of its own (an obstacle, no vehicle) with a vehicle attached into it
+    room = tmp_path / "room.xml"
+    room.write_text(
+        scene.replace(
+            "</worldbody>",
+            '  <geom name="wall" type="box" pos="3 0 1" size="0.1 2 1"/>\n  </worldbody>',
+        )
+    )
+    sc = load_scenario(HOVER, [f"plant.model={room}", "plant.vehicle=crazyflie"])
+    _, model = compile_models(sc)
+    assert model.geom("wall").id >= 0 and vehicle_params(model).mass == 0.027
+    # the same vehicle twice (a full scene plus plant.vehicle) is refused in one line
+    with pytest.raises(ModelError) as err:
+        load_model(full, own_vehicles["xquad"])
+    assert "\n" not in str(err.value)
