@@ -11,6 +11,11 @@ list is summed::
         - {type: gust, amplitude: [0, 0, 0.01], frequency: 0.5}
 
 Both lists are optional; an empty or missing section means no disturbance (``is_zero``).
+
+A third list, ``wind``, is moving air: the same profile types give the air's velocity in W
+[m/s] (``turbulence``: ``mean_wind`` plus the Dryden velocity, without ``drag_coefficient``).
+It reaches the vehicle only through its air model (quadmj.aero, ``plant.aerodynamics``); a
+vehicle without one is untouched by it (the run's result then carries a warning).
 A profile's window is ``start <= t < end`` unless stated otherwise; outside it the profile
 contributes zero. Profile types (each class documents its params, units and defaults):
 
@@ -455,14 +460,40 @@ class Disturbances:
       is_zero: True when there are no profiles at all (``sample`` then always returns zeros).
     """
 
-    __slots__ = ("_force", "_torque", "force_profiles", "is_zero", "torque_profiles")
+    __slots__ = (
+        "_force",
+        "_torque",
+        "_wind",
+        "force_profiles",
+        "is_zero",
+        "torque_profiles",
+        "wind_profiles",
+    )
 
-    def __init__(self, force_profiles: Sequence[Any] = (), torque_profiles: Sequence[Any] = ()):
+    def __init__(
+        self,
+        force_profiles: Sequence[Any] = (),
+        torque_profiles: Sequence[Any] = (),
+        wind_profiles: Sequence[Any] = (),
+    ):
         self.force_profiles = tuple(force_profiles)
         self.torque_profiles = tuple(torque_profiles)
+        self.wind_profiles = tuple(wind_profiles)
         self._force = tuple(p.evaluate for p in self.force_profiles)
         self._torque = tuple(p.evaluate for p in self.torque_profiles)
+        self._wind = tuple(p.evaluate for p in self.wind_profiles)
         self.is_zero = not (self._force or self._torque)
+
+    @property
+    def has_wind(self) -> bool:
+        """True when the scenario lists wind profiles (``disturbances.wind``)."""
+        return bool(self._wind)
+
+    def sample_wind(self, t: float) -> Vec3:
+        """The air's velocity in W at time ``t`` [m/s] (the summed ``wind`` profiles); call
+        once per step, in order, as :meth:`sample`."""
+        ws = self._wind
+        return ws[0](t) if len(ws) == 1 else _total(ws, t) if ws else _ZERO
 
     def sample(self, t: float) -> tuple[Vec3, Vec3]:
         """Force [N] and torque [N m] in W at time ``t``; call once per step, in order."""
@@ -474,10 +505,13 @@ class Disturbances:
 
     def describe(self) -> str:
         """One line for logs, e.g. ``force: step (0.5, 0.0, 0.0) on [5, 10); torque: none``."""
-        if self.is_zero:
+        if self.is_zero and not self.wind_profiles:
             return "no disturbances"
         parts = []
-        for name, profiles in (("force", self.force_profiles), ("torque", self.torque_profiles)):
+        groups = [("force", self.force_profiles), ("torque", self.torque_profiles)]
+        if self.wind_profiles:
+            groups.append(("wind", self.wind_profiles))
+        for name, profiles in groups:
             text = ", ".join(p.describe() for p in profiles) or "none"
             parts.append(f"{name}: {text}")
         return "; ".join(parts)
@@ -489,7 +523,10 @@ def build_disturbances(
     """Build the disturbances described by a scenario's ``disturbances:`` mapping.
 
     Args:
-      cfg: ``{force: [profile, ...], torque: [profile, ...]}`` (both optional) or None.
+      cfg: ``{force: [profile, ...], torque: [profile, ...], wind: [profile, ...]}`` (each
+        optional) or None. ``wind`` profiles are the air's velocity in W [m/s] (any type;
+        ``turbulence`` then gives ``mean_wind`` + the Dryden velocity, without
+        ``drag_coefficient``); it acts only through the vehicle's air model (quadmj.aero).
       dt: physics step [s], > 0; ``sample`` is then called at t = 0, dt, 2 dt, ...
       rng: the source of all randomness (turbulence); consumed at construction and while sampling.
 
@@ -503,8 +540,9 @@ def build_disturbances(
     if not (isinstance(dt, int | float) and dt > 0.0 and math.isfinite(dt)):
         raise ValueError(f"dt must be a positive number, got {dt!r}")
     cfg = _mapping(cfg, "")
-    _check_keys(cfg, ("force", "torque"), "")
-    lists: dict[str, list[Any]] = {"force": [], "torque": []}
+    _check_keys(cfg, ("force", "torque", "wind"), "")
+    # wind last: adding wind does not change the force turbulence drawn from the same rng
+    lists: dict[str, list[Any]] = {"force": [], "torque": [], "wind": []}
     valid = ", ".join(DISTURBANCE_TYPES)
     for name, out in lists.items():
         raw = cfg.get(name)
@@ -523,5 +561,21 @@ def build_disturbances(
                 raise _expected(f"{prefix}.type", f"one of {valid}", kind)
             if name == "torque" and kind in _FORCE_ONLY:
                 raise ConfigError(f"{prefix}.type", f"{kind} is only valid under 'force'")
+            if name == "wind" and kind == "turbulence":
+                out.append(_wind_turbulence(item, prefix, dt, rng))
+                continue
             out.append(DISTURBANCE_TYPES[kind].from_params(item, prefix, dt, rng))
-    return Disturbances(lists["force"], lists["torque"])
+    return Disturbances(lists["force"], lists["torque"], lists["wind"])
+
+
+def _wind_turbulence(
+    p: Mapping[str, Any], prefix: str, dt: float, rng: np.random.Generator
+) -> Turbulence:
+    """Dryden turbulence under ``wind``: the air's velocity itself, ``mean_wind + (u, v, w)``
+    [m/s] (no ``drag_coefficient``: the air reaches the vehicle through quadmj.aero)."""
+    if "drag_coefficient" in p:
+        raise ConfigError(
+            f"{prefix}.drag_coefficient",
+            "wind is a velocity [m/s]: it acts through plant.aerodynamics, not a linear drag",
+        )
+    return Turbulence.from_params({**p, "drag_coefficient": 1.0}, prefix, dt, rng)

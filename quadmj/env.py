@@ -288,6 +288,8 @@ class QuadrotorTask(base.Task):
         t = self.step_index * sc.timestep
         dist = self._dist
         wrench = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) if dist.is_zero else dist.sample(t)
+        if dist.has_wind and plant.air is not None:  # moving air, as the CLI loop
+            plant.wind = dist.sample_wind(t)
         plant.set_controls(self._cmd)
         plant.set_disturbance(*wrench)
         warnings_before = self._warning_count()

@@ -35,6 +35,10 @@ rotor/saturated           (N,)    1 where a command was outside the rotor limits
 disturbance/force         (N,3)   external force applied in W [N]
 disturbance/torque        (N,3)   external torque applied in W [N m]
 plant/gyroscopic_torque   (N,3)   rotor gyroscopic torque applied in B [N m]
+truth/airspeed            (N,3)   with an air model only: v_a = R^T (v - wind), B [m/s]
+disturbance/wind          (N,3)   with an air model only: the air's velocity, W [m/s]
+aero/force                (N,3)   with an air model only: aerodynamic force, B [N]
+aero/torque               (N,3)   with an air model only: aerodynamic moment, B [N m]
 controller/<signal>       (N,k)   the controller's own internal signals (see its docs)
 ========================  ======  ==========================================================
 

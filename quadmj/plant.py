@@ -28,6 +28,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
+from quadmj import aero
 from quadmj.allocation import Allocator, is_paper_layout, mixing
 from quadmj.controllers.base import VehicleParams
 from quadmj.resources import default_scene, default_vehicle
@@ -53,6 +54,10 @@ NUMERIC_W = "rotor_speed_range"
 NUMERIC_TAU = "motor_time_constant"
 """Optional numeric: the vehicle's first-order motor lag [s] (absent: ideal motors)."""
 REQUIRED_NUMERICS = (NUMERIC_K, NUMERIC_C, NUMERIC_IR, NUMERIC_W)
+NUMERIC_RADIUS = "rotor_radius"
+"""Optional numeric: the rotor radius R_r [m] (the ground effect: quadmj.aero)."""
+NUMERIC_GROUND = "ground_effect"
+"""Optional numeric, written by ``plant.aerodynamics.ground_effect``: 0 switches it off."""
 # The paper's rotors' angular-velocity direction along +zB (-s_i of VehicleParams.rotor_spins):
 # 1 and 3 clockwise seen from above (-zB), 2 and 4 ccw. Any vehicle's come from the sign of its
 # yaw gears (vehicle_params).
@@ -110,6 +115,8 @@ class PlantOverrides(Protocol):
     def rotor_speed_max(self) -> float | None: ...
     @property
     def motor_time_constant(self) -> float | None: ...
+
+    # (``aerodynamics``, an aero.AeroOverrides or None, is read with getattr: optional)
 
 
 def _numeric(spec: mujoco.MjSpec, name: str) -> mujoco.MjsNumeric:
@@ -315,6 +322,72 @@ def apply_overrides(spec: mujoco.MjSpec, cfg: PlantOverrides, timestep: float) -
             act.dynprm[0] = tau
         else:
             act.dyntype = mujoco.mjtDyn.mjDYN_NONE
+    air = getattr(cfg, "aerodynamics", None)
+    if air is not None:
+        _apply_aero(spec, air)
+
+
+def _set_numeric(spec: mujoco.MjSpec, name: str, data: Sequence[float]) -> None:
+    num = spec.numeric(name)
+    if num is None:
+        spec.add_numeric(name=name, data=list(data))
+    else:
+        num.data = list(data)
+
+
+def _apply_aero(spec: mujoco.MjSpec, air: aero.AeroOverrides) -> None:
+    """Writes ``plant.aerodynamics`` into the vehicle's aerodynamic numerics (quadmj.aero), so
+    that the compiled model carries the plant's own coefficients (one source, read back by
+    :func:`aero_params`)."""
+    if air.off:
+        for name in aero.AERO_NUMERICS:
+            _set_numeric(spec, name, [0.0] * (3 if name == "frame_drag" else 1))
+        _set_numeric(spec, NUMERIC_GROUND, [0.0])
+        return
+    for name, value in air.coefficients():
+        _set_numeric(spec, name, value)
+    if air.ground_effect is not None:
+        if air.ground_effect and spec.numeric(NUMERIC_RADIUS) is None:
+            raise ModelError(
+                "plant.aerodynamics.ground_effect: the vehicle has no <numeric name='rotor_radius'>"
+            )
+        _set_numeric(spec, NUMERIC_GROUND, [1.0 if air.ground_effect else 0.0])
+
+
+def aero_params(model: mujoco.MjModel) -> aero.AeroParams | None:
+    """The vehicle's aerodynamic coefficients from its numerics (absent: 0), or None when every
+    term is off (the paper's vehicle: the plant is then the vacuum one, bit for bit).
+
+    The ground effect is on when the model has ``rotor_radius`` and no ``ground_effect``
+    numeric of 0 (``plant.aerodynamics.ground_effect: false`` or ``plant.aerodynamics: off``).
+
+    Raises:
+      ModelError: a coefficient is negative or not finite, or has the wrong length.
+    """
+
+    def get(name: str, size: int) -> tuple[float, ...]:
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, name) < 0:
+            return (0.0,) * size
+        data = _model_numeric(model, name, size)
+        if np.any(data < 0.0):
+            raise ModelError(f"<numeric name='{name}'> must be >= 0, got {data.tolist()}")
+        return tuple(float(x) for x in data)
+
+    radius = get(NUMERIC_RADIUS, 1)[0]
+    if get(NUMERIC_GROUND, 1)[0] == 0.0 and (
+        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, NUMERIC_GROUND) >= 0
+    ):
+        radius = 0.0
+    c = get("frame_drag", 3)
+    p = aero.AeroParams(
+        rotor_drag=get("rotor_drag", 1)[0],
+        induced_inflow=get("induced_inflow", 1)[0],
+        translational_lift=get("translational_lift", 1)[0],
+        flapping=get("flapping", 1)[0],
+        frame_drag=(c[0], c[1], c[2]),
+        rotor_radius=radius,
+    )
+    return p if p.active else None
 
 
 def _model_numeric(model: mujoco.MjModel, name: str, size: int) -> np.ndarray:
@@ -562,6 +635,7 @@ class Plant:
         self._spins = tuple(-float(x) for x in vh.rotor_spins)
         self._flat = all(a == (0.0, 0.0, 1.0) for a in vh.rotor_axes)
         self._axes = vh.rotor_axes
+        self._positions = vh.rotor_positions
         if is_paper_layout(vh):
             self.hover_controls: tuple[float, ...] = (vh.mass * vh.gravity / 4.0 / gain,) * 4
         else:
@@ -587,6 +661,26 @@ class Plant:
         self._qfrc_rot_mv = memoryview(self._qfrc_rot).cast("B").cast("d")
         self.gyro_torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.forces: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        # The air (quadmj.aero): None for a vehicle without aerodynamic numerics (the paper's),
+        # whose plant is then the vacuum one, bit for bit.
+        self.air = aero_params(model)
+        if self.air is not None and not self._flat:
+            raise ModelError(
+                "the air model (quadmj.aero) assumes rotor axes along the body z axis; this "
+                "vehicle's are tilted: use plant.aerodynamics: off"
+            )
+        self._qpos_mv = memoryview(d.qpos[self.qpos_adr : self.qpos_adr + 7]).cast("B").cast("d")
+        self._vel_mv = memoryview(d.qvel[v : v + 3]).cast("B").cast("d")
+        self._qfrc_lin_mv = memoryview(d.qfrc_applied[v : v + 3]).cast("B").cast("d")
+        self._zero3 = (0.0, 0.0, 0.0)
+        self.aero_force: tuple[float, float, float] = self._zero3
+        self.aero_torque: tuple[float, float, float] = self._zero3
+        self.airspeed: tuple[float, float, float] = self._zero3
+        self.wind: tuple[float, float, float] = self._zero3
+        """The air's velocity (W) [m/s] held over the next step (see :meth:`set_air`)."""
+        self.air_row: tuple[float, ...] = ()
+        """airspeed, wind, aero force, aero torque of the last :meth:`set_air` (the recorded
+        columns, see quadmj.simulate); empty without an air model."""
 
     @classmethod
     def from_file(
@@ -637,6 +731,7 @@ class Plant:
             controls = self.hover_controls
         if self._has_act:
             d.act[:4] = np.clip(controls, m.actuator_ctrlrange[:4, 0], m.actuator_ctrlrange[:4, 1])
+        self.wind = self._zero3  # still air until the run sets its wind
         self.set_controls(controls)
         mujoco.mj_forward(m, d)
 
@@ -703,6 +798,72 @@ class Plant:
         g3[1] = ty
         g3[2] = tz
         self.gyro_torque = (tx, ty, tz)
+        if self.air is not None:  # the air of this state and these rotor speeds
+            self.set_air(self.wind)
+
+    def set_air(self, wind: Sequence[float]) -> None:
+        """Applies the aerodynamic wrench (quadmj.aero) of the current state, held over the next
+        step, with the air moving at ``wind`` (W) [m/s]; a no-op without an air model
+        (:attr:`air` None). :meth:`set_controls` calls it with the held :attr:`wind` (set it
+        before, as the run loop does: ``plant.wind = ...``); it uses :attr:`forces`.
+
+        The force (W) goes into the free joint's linear ``qfrc_applied``, the moment (B) is
+        added to the gyroscopic torque in its angular entries (both free-joint dof blocks act
+        at the CoM, the body origin), so the disturbance's ``xfrc_applied`` stays its own. The
+        accelerometer sees the force as MuJoCo computes it from the accelerations. Sets
+        :attr:`aero_force`, :attr:`aero_torque` (B) and :attr:`airspeed` (B).
+        """
+        p = self.air
+        if p is None:
+            return
+        q = self._qpos_mv
+        quat = (q[3], q[4], q[5], q[6])
+        om = self._omega_mv
+        ik = self._inv_k
+        sqrt = math.sqrt
+        fs = self.forces
+        speeds = [sqrt((0.0 if f < 0.0 else f) * ik) for f in fs]
+        wx, wy, wz = wind
+        vel = self._vel_mv
+        force, torque, v_a = aero.body_wrench(
+            p,
+            self._positions,
+            quat,  # type: ignore[arg-type]
+            (q[0], q[1], q[2]),
+            (vel[0], vel[1], vel[2]),
+            (om[0], om[1], om[2]),
+            (wx, wy, wz),
+            speeds,
+            fs,
+        )
+        w, x, y, z = quat
+        fx, fy, fz = force
+        lin = self._qfrc_lin_mv
+        lin[0] = (
+            (1.0 - 2.0 * (y * y + z * z)) * fx
+            + 2.0 * (x * y - w * z) * fy
+            + 2.0 * (x * z + w * y) * fz
+        )
+        lin[1] = (
+            2.0 * (x * y + w * z) * fx
+            + (1.0 - 2.0 * (x * x + z * z)) * fy
+            + 2.0 * (y * z - w * x) * fz
+        )
+        lin[2] = (
+            2.0 * (x * z - w * y) * fx
+            + 2.0 * (y * z + w * x) * fy
+            + (1.0 - 2.0 * (x * x + y * y)) * fz
+        )
+        g3 = self._qfrc_rot_mv
+        gx, gy, gz = self.gyro_torque
+        g3[0] = gx + torque[0]
+        g3[1] = gy + torque[1]
+        g3[2] = gz + torque[2]
+        self.aero_force = force
+        self.aero_torque = torque
+        self.airspeed = v_a
+        self.wind = (wx, wy, wz)
+        self.air_row = (*v_a, wx, wy, wz, *force, *torque)
 
     def set_disturbance(self, force: Sequence[float], torque: Sequence[float]) -> None:
         """External wrench on the vehicle's CoM, world frame [N], [N m], held over the next step."""

@@ -376,6 +376,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             batch.done(path.name, result.exit_code)
             if result.termination.early:
                 print(f"{path.name}: stopped early: {result.message}", file=sys.stderr)
+            for warning in result.episode.meta.get("warnings", ()):
+                print(f"{path.name}: warning: {warning}", file=sys.stderr)
 
     if results:
         if args.json:

@@ -46,6 +46,7 @@ from quadmj._checks import show as _show
 from quadmj._checks import string as _string
 from quadmj._checks import vec3 as _vec3
 from quadmj._yaml import FileProblem, parse_yaml, read_regular_file, regular_file_problem
+from quadmj.aero import AERO_NUMERICS, AeroOverrides
 from quadmj.errors import ConfigError
 from quadmj.estimation import ALIGNMENTS, EstimatorSettings
 from quadmj.resources import default_scene, default_vehicle, resolve_vehicle
@@ -142,6 +143,10 @@ class PlantConfig:
         vehicle's own (its ``motor_time_constant`` numeric; ideal motors without one).
       controller_model: which parameters the controller is told: "nominal" (the unmodified
         MJCF) or "actual" (the scaled plant).
+      aerodynamics: ``plant.aerodynamics`` (quadmj.aero.AeroOverrides: each coefficient
+        defaults to the vehicle's MJCF numeric; ``off`` switches all of the air off), or None
+        (the vehicle's own air model; the paper's vehicle has none). Left out of
+        :meth:`Scenario.to_dict` when None.
     """
 
     model: Path
@@ -155,6 +160,7 @@ class PlantConfig:
     rotor_speed_max: float | None = None
     motor_time_constant: float | None = None
     controller_model: str = "nominal"
+    aerodynamics: AeroOverrides | None = None
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -311,6 +317,11 @@ class Scenario:
                 out[f.name] = {**_thaw(value), "origin": list(self.reference_origin)}
             else:
                 out[f.name] = _thaw(value)
+        air = self.plant.aerodynamics
+        if air is None:  # as before the key existed (every earlier result's scenario)
+            del out["plant"]["aerodynamics"]
+        else:
+            out["plant"]["aerodynamics"] = air.to_data()
         return out
 
 
@@ -838,7 +849,33 @@ def _plant(section: dict[str, Any], base_dir: Path) -> PlantConfig:
             "plant.controller_model",
             CONTROLLER_MODELS,
         ),
+        aerodynamics=_aerodynamics(section.get("aerodynamics")),
     )
+
+
+def _aerodynamics(raw: Any) -> AeroOverrides | None:
+    """``plant.aerodynamics``: null (the vehicle's), ``off``, or a mapping of overrides."""
+    key = "plant.aerodynamics"
+    if raw is None:
+        return None
+    if raw == "off" or raw is False:
+        return AeroOverrides(off=True)
+    if not isinstance(raw, Mapping):
+        raise _expected(key, "off or a mapping of coefficients", raw)
+    _check_keys(raw, key, (*AERO_NUMERICS, "ground_effect"))
+    values: dict[str, Any] = {}
+    for name in AERO_NUMERICS:
+        value = raw.get(name)
+        if value is None:
+            continue
+        if name == "frame_drag":
+            values[name] = _vec3(value, f"{key}.{name}", lo=0.0)
+        else:
+            values[name] = _number(value, f"{key}.{name}", lo=0.0)
+    ground = raw.get("ground_effect")
+    if ground is not None:
+        values["ground_effect"] = _boolean(ground, f"{key}.ground_effect")
+    return AeroOverrides(**values)
 
 
 def _sensors(section: dict[str, Any], dt: float) -> SensorsConfig:

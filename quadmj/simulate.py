@@ -138,6 +138,8 @@ class Result:
             "oracle_channels": list(self.scenario.controller.oracle),
             "velocity_source": self.episode.meta.get("velocity_source", "none"),
             "versions": self.episode.meta.get("versions", {}),
+            # only when there is one (e.g. wind on a vehicle without an air model)
+            **({"warnings": w} if (w := self.episode.meta.get("warnings")) else {}),
         }
 
 
@@ -478,7 +480,8 @@ def run(
     # preallocated float64 chunk (columns: _ROW_LAYOUT, then the controller's signals), so the
     # loop keeps no per-step Python objects alive; a full chunk goes to the sinks and is reused.
     n_signals = sum(size for _, size in ctrl.tick_signals())  # the floats signals() returns
-    width = _ROW_WIDTH + n_signals
+    air_on = plant.air is not None
+    width = _ROW_WIDTH + n_signals + (_AIR_WIDTH if air_on else 0)
     chunk = max(1, min(int(chunk_rows), n_steps))
     rows = np.empty((chunk, width))
     pack_row = struct.Struct(f"{width}d").pack_into
@@ -535,6 +538,8 @@ def run(
     ground = sc.termination.ground_z
     check_barrier = sc.termination.check_barrier and ctrl.has_barrier
     dist_zero = dist.is_zero
+    wind_on = dist.has_wind and air_on  # wind without an air model does nothing (warned)
+    wind_at = dist.sample_wind
     zero3 = (0.0, 0.0, 0.0)
     force = torque = zero3
     cmd = (0.0, 0.0, 0.0, 0.0)
@@ -576,6 +581,8 @@ def run(
                         if not dist_zero:  # otherwise xfrc_applied stays zero from the reset
                             force, torque = dist.sample(t)
                             plant.set_disturbance(force, torque)
+                        if wind_on:  # set_controls applies the air of this wind
+                            plant.wind = wind_at(t)
                         set_controls(cmd)
                         rp, rv, ra, _, ryaw, _ = ref
                         _, mp, mf, mw = meas
@@ -602,6 +609,7 @@ def run(
                             *torque,
                             *plant.gyro_torque,
                             *sig,
+                            *plant.air_row,
                         )
                         if check_barrier and ctrl.barrier_crossed():
                             reason = Termination.BARRIER_CROSSED
@@ -707,6 +715,15 @@ _ROW_LAYOUT: tuple[tuple[str, int], ...] = (
 """The columns of a row of the run loop's buffer, in order; the controller's signals follow."""
 _ROW_WIDTH = sum(k for _, k in _ROW_LAYOUT)
 
+_AIR_LAYOUT: tuple[tuple[str, int], ...] = (
+    ("truth/airspeed", 3),  # v_a = R^T (v - w_air), body axes (quadmj.aero)
+    ("disturbance/wind", 3),  # the air's velocity, W
+    ("aero/force", 3),  # the aerodynamic force beyond the vacuum thrust, body axes
+    ("aero/torque", 3),  # ... and moment about the CoM, body axes
+)
+"""Columns after the controller's signals when the plant has an air model (Plant.air_row)."""
+_AIR_WIDTH = sum(k for _, k in _AIR_LAYOUT)
+
 
 def _chunk_series(setup: Setup, rows: np.ndarray, start: int = 0) -> dict[str, np.ndarray]:
     """The episode series of a chunk of the row buffer (n rows of ``_ROW_LAYOUT`` + signals),
@@ -751,6 +768,11 @@ def _chunk_series(setup: Setup, rows: np.ndarray, start: int = 0) -> dict[str, n
     s["rotor/saturated"] = np.any((cmd <= lo + tol) | (cmd >= hi - tol), axis=1).astype(float)
     for key in ("disturbance/force", "disturbance/torque", "plant/gyroscopic_torque"):
         s[key] = col[key]
+    if plant.air is not None:
+        c = rows.shape[1] - _AIR_WIDTH
+        for key, k in _AIR_LAYOUT:
+            s[key] = rows[:, c : c + k]
+            c += k
     if sum(ctrl.signal_sizes) and n:
         c = _ROW_WIDTH
         sig: dict[str, np.ndarray] = {}
@@ -814,6 +836,11 @@ def _episode_meta(setup: Setup) -> dict[str, Any]:
         "rotor_speed_limits": [vh.rotor_speed_min, vh.rotor_speed_max],
         "hover_force_n": vh.mass * vh.gravity / 4.0,
     }
+    if setup.disturbances.has_wind and setup.plant.air is None:
+        meta["warnings"] = [
+            "disturbances.wind has no effect: the vehicle has no air model (every "
+            "plant.aerodynamics term is zero), and wind acts only through it (docs/plant.md, Air)"
+        ]
     if ctrl.has_barrier:
         g = ctrl.gains
         meta["barrier_widths"] = {"roll": g.get("kb_phi"), "pitch": g.get("kb_theta")}

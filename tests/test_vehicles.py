@@ -162,6 +162,9 @@ def test_hover_thrust_is_m_g_on_every_vehicle_and_holds_it(own_vehicles):
         np.testing.assert_allclose(wrench, [mg, 0, 0, 0], rtol=0, atol=1e-12 * mg, err_msg=name)
         if any(a != (0.0, 0.0, 1.0) for a in vh.rotor_axes):
             continue  # tilted rotors push sideways too: the 4x4 allocation leaves that alone
+        # in vacuum (the air model's ground effect is 3.5e-6 of the thrust at 3 m on the
+        # Crazyflie: tests/test_aero.py checks it)
+        plant.air = None
         plant.reset((0.0, 0.0, 3.0), (1.0, 0.0, 0.0, 0.0))
         for _ in range(500):
             plant.set_controls(plant.hover_controls)
@@ -260,7 +263,10 @@ def test_gyroscopic_torque_per_rotor_from_its_spin(own_vehicles):
         want = -np.cross(omega, h)
         np.testing.assert_allclose(plant.gyro_torque, want, rtol=1e-12, atol=1e-18, err_msg=name)
         v = plant.dof_adr
-        np.testing.assert_allclose(plant.data.qfrc_applied[v + 3 : v + 6], want, rtol=1e-12)
+        # (plus the air's moment, on a vehicle with an air model: quadmj.aero, tests/test_aero.py)
+        np.testing.assert_allclose(
+            plant.data.qfrc_applied[v + 3 : v + 6], want + plant.aero_torque, rtol=1e-12
+        )
 
 
 def test_overrides_work_on_every_vehicle(own_vehicles):

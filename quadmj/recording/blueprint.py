@@ -343,11 +343,22 @@ def build_blueprint(
         pair("Lyapunov function V_p (position loop)", have("controller/V_p"), start)
         + pair("Lyapunov function V_att (attitude loop)", have("controller/V_att"), yaw_window),
     )
-    grid["rows"] = 2
+    air_plots = [
+        plot(title, c)
+        for title, c in (
+            ("Wind, the air's velocity (W) [m/s]", have("disturbance/wind")),
+            ("Airspeed (B) [m/s]", have("truth/airspeed")),
+            ("Aerodynamic force (B) [N]", have("aero/force")),
+            ("Aerodynamic torque (B) [N m]", have("aero/torque")),
+        )
+        if c
+    ]
+    grid["rows"] = 2 + (len(air_plots) + 1) // 2
     tab(
         "Disturb.",
         [plot("Disturbance force [N]", c) for c in [have("disturbance/force")] if c]
-        + [plot("Disturbance torque [N m]", c) for c in [have("disturbance/torque")] if c],
+        + [plot("Disturbance torque [N m]", c) for c in [have("disturbance/torque")] if c]
+        + [rrb.Horizontal(*air_plots[i : i + 2]) for i in range(0, len(air_plots), 2)],
     )
     grid["rows"] = 3
     est_rows = pair("Attitude estimate error [rad]", have("error/attitude_estimate"), start) + pair(
