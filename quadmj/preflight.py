@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from quadmj.errors import ConfigError
+from quadmj.rows import row_width
 
 __all__ = [
     "OUTPUT_SUFFIXES",
@@ -247,14 +248,13 @@ class Estimate:
 
 def estimate(scenario) -> Estimate:
     """Rows, in-memory episode bytes and recording bytes of a scenario's run (upper estimates)."""
-    from quadmj import simulate
     from quadmj.controllers import registry
 
     steps = round(scenario.duration / scenario.timestep) + 1
     record_rate = getattr(scenario, "record_rate", None)
     rows = steps if not record_rate else min(steps, round(scenario.duration * record_rate) + 1)
     cls = registry.get(scenario.controller.name)
-    width = simulate._ROW_WIDTH + sum(cls.signal_sizes)
+    width = row_width(cls.signal_sizes)
     memory = int(steps * 8 * width * MEMORY_FACTOR)
     disk = int(rows * 8 * width * RRD_FACTOR) + RRD_FIXED_BYTES
     return Estimate(rows=rows, memory_bytes=memory, disk_bytes=disk)

@@ -41,7 +41,9 @@ from quadmj.estimation import estimate_errors, euler_array
 from quadmj.metrics import OnlineMetrics, evaluate_thresholds
 from quadmj.outputs import RunInterrupted
 from quadmj.plant import Plant, apply_overrides, load_spec, mujoco_warnings, vehicle_params
+from quadmj.preflight import check_resources
 from quadmj.rotations import quat_from_euler
+from quadmj.rows import ROW_LAYOUT, ROW_WIDTH, row_width
 from quadmj.scenario import Scenario
 from quadmj.sensors import SensorLayer
 from quadmj.trajectories import build_trajectory
@@ -431,113 +433,216 @@ def run(
         or, with ``keep_episode``, an episode that cannot fit in the available memory.
       RunInterrupted: ``interrupt`` asked to stop.
     """
+    # The stages of a run: build (the scenario's parts, the first state, the sinks), the loop
+    # (the physics steps, a chunk of rows at a time to the sinks), finish (metrics, thresholds,
+    # termination, the Result).
     t_start = time.perf_counter()
     if keep_episode:  # every row stays in memory: refuse at once an episode that cannot fit
-        from quadmj.preflight import check_resources
-
         check_resources([scenario], [scenario.source_path.name], None, in_memory=True)
     setup = build(scenario, models)
-    sc = scenario
-    plant, ctrl, traj, dist, sens = (
-        setup.plant,
-        setup.controller,
-        setup.trajectory,
-        setup.disturbances,
-        setup.sensors,
-    )
-    dt = sc.timestep
-    n_steps = round(sc.duration / dt)
-    sub = sc.control_substeps
     if record_rate is None:
-        record_rate = getattr(sc, "record_rate", None)
-    every = record_every(sc, record_rate)
+        record_rate = getattr(scenario, "record_rate", None)
+    every = record_every(scenario, record_rate)
+    first = _first_state(setup)
+    out = _Sinks(setup, chunk_rows, keep_episode, recording, every, sinks, run_id, live)
+    startup_s = time.perf_counter() - t_start
+    bar = _progress_bar(scenario.duration, progress, scenario.name)
+    try:
+        end = _loop(setup, first, out, bar, interrupt)
+        if bar is not None:
+            bar.close()
+            bar = None
+        result = _finish(setup, out, end, startup_s)
+    except BaseException:
+        if bar is not None:
+            bar.close()
+        out.abort()
+        raise
+    return result
+
+
+@dataclass
+class _FirstState:
+    """Row 0 before the loop: the reset state's reference, measurement and the started
+    controller's first tick inputs (see :func:`_first_state`)."""
+
+    ref: Any
+    meas: Any
+    oracle: Oracle | None
+    tick_q: tuple[float, float, float, float]  # the true attitude at the last controller tick
+    tick_b: Any  # the true gyro bias at the last controller tick
+
+
+def _first_state(setup: Setup) -> _FirstState:
+    """Resets the plant to the scenario's initial state and starts the controller on it."""
+    sc, plant, ctrl = setup.scenario, setup.plant, setup.controller
     init = sc.initial
     plant.reset(init.position, setup.initial_quaternion, init.velocity, init.angular_velocity)
     d = plant.data
     qa, va = plant.qpos_adr, plant.dof_adr
-    ref = traj.sample(0.0)
-    meas = sens.measure(0, 0.0, d.sensordata)
-    oracle_on = bool(ctrl.enabled_oracle)
+    ref = setup.trajectory.sample(0.0)
+    meas = setup.sensors.measure(0, 0.0, d.sensordata)
     q0 = d.qpos[qa + 3 : qa + 7].tolist()
-    tick_q = (q0[0], q0[1], q0[2], q0[3])  # the true attitude at the last controller tick
+    tick_q = (q0[0], q0[1], q0[2], q0[3])
+    oracle_on = bool(ctrl.enabled_oracle)
     oracle = Oracle(tuple(d.qvel[va : va + 3].tolist()), tick_q) if oracle_on else None
     # The true initial attitude, handed over once as the estimator's alignment (quadmj.estimation).
     ctrl.start(meas, ref, setup.initial_quaternion, oracle)
-    est = ctrl.estimator
-    gyro_truth = sens.gyro_bias_getter()
-    tick_b = gyro_truth()
+    tick_b = setup.sensors.gyro_bias_getter()()
+    return _FirstState(ref, meas, oracle, tick_q, tick_b)
 
-    # Row buffer: row i of the episode is packed straight from the step's floats into one
-    # preallocated float64 chunk (columns: _ROW_LAYOUT, then the controller's signals), so the
-    # loop keeps no per-step Python objects alive; a full chunk goes to the sinks and is reused.
-    n_signals = sum(size for _, size in ctrl.tick_signals())  # the floats signals() returns
-    width = _ROW_WIDTH + n_signals
-    chunk = max(1, min(int(chunk_rows), n_steps))
-    rows = np.empty((chunk, width))
-    pack_row = struct.Struct(f"{width}d").pack_into
-    row_bytes = 8 * width
-    meta = _episode_meta(setup)
-    if run_id is not None:
-        meta["run_id"] = run_id
-    empty = _chunk_series(setup, np.zeros((0, width)))
-    online = OnlineMetrics(
-        traj.path.step_times,
-        traj.yaw_law.step_times,
-        sub,
-        plant.vehicle.mass * plant.vehicle.gravity / 4.0,
-    )
-    keeper = EpisodeSink(n_steps) if keep_episode else None
-    writer = None
-    if recording is not None:
-        from quadmj.recording.vehicle import pose_stride
-        from quadmj.recording.writer import RecordingWriter
 
-        shapes = {k: v.shape[1:] for k, v in _chunk_series(setup, np.zeros((1, width))).items()}
-        writer = RecordingWriter(
-            Path(recording),
-            sc.name,
-            meta,
-            shapes,
-            plant.model,
-            empty=n_steps == 0,
-            every=every,
-            pose_stride=pose_stride(dt, every),
-            thrust_reference=meta["hover_force_n"],
-            live=live,
+class _Sinks:
+    """The row buffer of a run and everything its chunks go to.
+
+    Row i of the episode is packed straight from the step's floats into one preallocated
+    float64 chunk (columns: :data:`quadmj.rows.ROW_LAYOUT`, then the controller's signals), so
+    the loop keeps no per-step Python objects alive. :meth:`flush` turns a chunk into episode
+    series and hands it to the online metrics (:class:`quadmj.metrics.OnlineMetrics`), the
+    in-memory episode (``keep_episode``), the ``.rrd`` writer (``recording``, with its live
+    view) and the caller's sinks; the buffer is then reused.
+    """
+
+    def __init__(
+        self,
+        setup: Setup,
+        chunk_rows: int,
+        keep_episode: bool,
+        recording: str | Path | None,
+        every: int,
+        sinks: Sequence[Sink],
+        run_id: str | None,
+        live: LiveView | None,
+    ) -> None:
+        sc, plant, ctrl, traj = setup.scenario, setup.plant, setup.controller, setup.trajectory
+        self.setup = setup
+        self.dt = dt = sc.timestep
+        self.n_steps = n_steps = round(sc.duration / dt)
+        self.n_signals = sum(size for _, size in ctrl.tick_signals())  # floats of signals()
+        width = row_width(size for _, size in ctrl.tick_signals())
+        self.chunk = max(1, min(int(chunk_rows), n_steps))
+        self.rows = np.empty((self.chunk, width))
+        self.pack_row = struct.Struct(f"{width}d").pack_into
+        self.row_bytes = 8 * width
+        self.meta = meta = _episode_meta(setup)
+        if run_id is not None:
+            meta["run_id"] = run_id
+        self.empty = _chunk_series(setup, np.zeros((0, width)))
+        self.online = OnlineMetrics(
+            traj.path.step_times,
+            traj.yaw_law.step_times,
+            sc.control_substeps,
+            plant.vehicle.mass * plant.vehicle.gravity / 4.0,
         )
-    outputs: list[Any] = [s for s in (keeper, writer, *sinks) if s is not None]
-    startup_s = time.perf_counter() - t_start
+        self.keeper = EpisodeSink(n_steps) if keep_episode else None
+        self.writer = None
+        if recording is not None:
+            from quadmj.recording.context import RecordingContext
+            from quadmj.recording.vehicle import pose_stride
+            from quadmj.recording.writer import RecordingWriter
 
-    ticks_ns: list[int] = []
-    sink_ns = 0
+            shapes = {k: v.shape[1:] for k, v in _chunk_series(setup, np.zeros((1, width))).items()}
+            self.writer = RecordingWriter(
+                Path(recording),
+                sc.name,
+                meta,
+                shapes,
+                plant.model,
+                empty=n_steps == 0,
+                every=every,
+                pose_stride=pose_stride(dt, every),
+                thrust_reference=meta["hover_force_n"],
+                live=live,
+                context=RecordingContext.from_scenario(sc, meta),
+            )
+        self.outputs: list[Any] = [s for s in (self.keeper, self.writer, *sinks) if s is not None]
+        self.ticks_ns: list[int] = []  # controller tick times since the last flush
+        self.sink_ns = 0  # time spent in flush, taken out of the loop's wall time
 
-    def flush(start: int, m: int) -> None:
-        nonlocal sink_ns
+    def flush(self, start: int, m: int) -> None:
+        """Rows ``start .. start + m - 1`` (the buffer's first m rows) to every sink."""
         t0 = time.perf_counter_ns()
-        t = np.arange(start, start + m, dtype=float) * dt
-        series = _chunk_series(setup, rows[:m], start)
-        online.add(start, t, series)
-        online.add_ticks(ticks_ns)
-        ticks_ns.clear()
-        for out in outputs:
+        t = np.arange(start, start + m, dtype=float) * self.dt
+        series = _chunk_series(self.setup, self.rows[:m], start)
+        self.online.add(start, t, series)
+        self.online.add_ticks(self.ticks_ns)
+        self.ticks_ns.clear()
+        for out in self.outputs:
             out.write(start, t, series)
-        sink_ns += time.perf_counter_ns() - t0
+        self.sink_ns += time.perf_counter_ns() - t0
 
+    def close(self, meta: Mapping[str, Any]) -> None:
+        """The run is over and scored: the recording gets the final meta and is finished."""
+        if self.writer is not None:
+            self.writer.close(meta)
+
+    def abort(self) -> None:
+        """The run raised: the recording's file is removed."""
+        if self.writer is not None:
+            self.writer.abort()
+
+    def episode(self, n_rows: int) -> Episode:
+        """The in-memory episode of the run's ``n_rows`` rows (without ``keep_episode``: the
+        meta alone)."""
+        name = self.setup.scenario.name
+        if self.keeper is not None:
+            return self.keeper.episode(name, n_rows, self.dt, self.empty, self.meta)
+        return Episode(name, np.zeros(0), {}, self.meta)
+
+
+@dataclass
+class _End:
+    """How the loop ended: why, after how many rows, MuJoCo's warnings, and its wall time [s]
+    without the time spent in the sinks."""
+
+    reason: Termination
+    n_rows: int
+    warned: list[str]
+    wall_s: float
+
+
+def _loop(
+    setup: Setup,
+    first: _FirstState,
+    out: _Sinks,
+    bar: Any,
+    interrupt: Callable[[], int | None] | None,
+) -> _End:
+    """The physics steps (module docstring: what is sampled when), a chunk of rows at a time.
+
+    The body of the inner ``for`` is the hot path: one function, no calls beyond the parts'
+    own (reference, sensors, controller, disturbances, plant) and packing the row. A full chunk
+    (and the last one, and the rows before an early stop) goes to :meth:`_Sinks.flush`; the
+    progress bar and ``interrupt`` are polled between steps and between chunks.
+    """
+    sc, plant, ctrl, dist = setup.scenario, setup.plant, setup.controller, setup.disturbances
+    d = plant.data
+    qa, va = plant.qpos_adr, plant.dof_adr
+    dt = sc.timestep
+    n_steps = out.n_steps
+    sub = sc.control_substeps
+    chunk = out.chunk
+    rows, pack_row, row_bytes, flush = out.rows, out.pack_row, out.row_bytes, out.flush
     fly = sc.termination.fly_away_m
     fly2 = fly * fly
     ground = sc.termination.ground_z
     check_barrier = sc.termination.check_barrier and ctrl.has_barrier
     dist_zero = dist.is_zero
+    oracle_on = bool(ctrl.enabled_oracle)
+    ref, meas, oracle = first.ref, first.meas, first.oracle
+    tick_q, tick_b = first.tick_q, first.tick_b
+    est = ctrl.estimator
+    gyro_truth = setup.sensors.gyro_bias_getter()
     zero3 = (0.0, 0.0, 0.0)
     force = torque = zero3
     cmd = (0.0, 0.0, 0.0, 0.0)
     sig: tuple = ()
     reason = Termination.COMPLETED
-    bar = _progress_bar(sc.duration, progress, sc.name)
     perf = time.perf_counter_ns
-    tick = ticks_ns.append
+    tick = out.ticks_ns.append
     # Resolved once: bound methods and views into MjData (its buffers never move).
-    sample, measure, update, signals = traj.sample, sens.measure, ctrl.step, ctrl.signals
+    sample, measure = setup.trajectory.sample, setup.sensors.measure
+    update, signals = ctrl.step, ctrl.signals
     set_controls, step = plant.set_controls, plant.step
     sensordata = d.sensordata
     qpos = d.qpos[qa : qa + 7]
@@ -546,163 +651,140 @@ def run(
     t_loop = time.perf_counter()
     i = 0
     start = 0
-    try:
-        with mujoco_warnings() as warned:
-            try:
-                while start < n_steps:
-                    end = min(start + chunk, n_steps)
-                    for i in range(start, end):
-                        t = i * dt
-                        vel = qvel.tolist()
-                        if i:
-                            ref = sample(t)
-                            meas = measure(i, t, sensordata)
-                        if i % sub == 0:
-                            tick_q = (pos[3], pos[4], pos[5], pos[6])
-                            if oracle_on:
-                                oracle = Oracle((vel[0], vel[1], vel[2]), tick_q)
-                            t0 = perf()
-                            cmd = update(meas, ref, oracle)
-                            tick(perf() - t0)
-                            sig = signals()
-                            tick_b = gyro_truth()
-                        if not dist_zero:  # otherwise xfrc_applied stays zero from the reset
-                            force, torque = dist.sample(t)
-                            plant.set_disturbance(force, torque)
-                        set_controls(cmd)
-                        rp, rv, ra, _, ryaw, _ = ref
-                        _, mp, mf, mw = meas
-                        pack_row(
-                            rows,  # type: ignore[arg-type]  # an ndarray is a writable buffer
-                            (i - start) * row_bytes,
-                            *pos,
-                            *vel,
-                            *rp,
-                            *rv,
-                            *ra,
-                            ryaw,
-                            *mp,
-                            *mf,
-                            *mw,
-                            *est.quaternion,
-                            *est.bias,
-                            *est.innovation,
-                            *tick_b,
-                            *tick_q,
-                            *cmd,
-                            *plant.forces,
-                            *force,
-                            *torque,
-                            *plant.gyro_torque,
-                            *sig,
-                        )
-                        if check_barrier and ctrl.barrier_crossed():
-                            reason = Termination.BARRIER_CROSSED
+    with mujoco_warnings() as warned:
+        try:
+            while start < n_steps:
+                end = min(start + chunk, n_steps)
+                for i in range(start, end):
+                    t = i * dt
+                    vel = qvel.tolist()
+                    if i:
+                        ref = sample(t)
+                        meas = measure(i, t, sensordata)
+                    if i % sub == 0:
+                        tick_q = (pos[3], pos[4], pos[5], pos[6])
+                        if oracle_on:
+                            oracle = Oracle((vel[0], vel[1], vel[2]), tick_q)
+                        t0 = perf()
+                        cmd = update(meas, ref, oracle)
+                        tick(perf() - t0)
+                        sig = signals()
+                        tick_b = gyro_truth()
+                    if not dist_zero:  # otherwise xfrc_applied stays zero from the reset
+                        force, torque = dist.sample(t)
+                        plant.set_disturbance(force, torque)
+                    set_controls(cmd)
+                    rp, rv, ra, _, ryaw, _ = ref
+                    _, mp, mf, mw = meas
+                    pack_row(
+                        rows,  # type: ignore[arg-type]  # an ndarray is a writable buffer
+                        (i - start) * row_bytes,
+                        *pos,
+                        *vel,
+                        *rp,
+                        *rv,
+                        *ra,
+                        ryaw,
+                        *mp,
+                        *mf,
+                        *mw,
+                        *est.quaternion,
+                        *est.bias,
+                        *est.innovation,
+                        *tick_b,
+                        *tick_q,
+                        *cmd,
+                        *plant.forces,
+                        *force,
+                        *torque,
+                        *plant.gyro_torque,
+                        *sig,
+                    )
+                    if check_barrier and ctrl.barrier_crossed():
+                        reason = Termination.BARRIER_CROSSED
+                        break
+                    step()
+                    pos = qpos.tolist()
+                    # state_termination's checks, in a fast path for the usual case: a finite
+                    # squared error within the fly-away bound means a finite position, and
+                    # with no warning, no contact and z above the ground nothing stops
+                    ex, ey, ez = pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2]
+                    e2 = ex * ex + ey * ey + ez * ez
+                    if (
+                        warned
+                        or not (e2 <= fly2 and e2 - e2 == 0.0)
+                        or (ground is not None and (pos[2] < ground or d.ncon))
+                    ):
+                        stop = state_termination(plant, pos, rp, fly2, ground, bool(warned))
+                        if stop is not None:
+                            reason = stop
                             break
-                        step()
-                        pos = qpos.tolist()
-                        # state_termination's checks, in a fast path for the usual case: a finite
-                        # squared error within the fly-away bound means a finite position, and
-                        # with no warning, no contact and z above the ground nothing stops
-                        ex, ey, ez = pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2]
-                        e2 = ex * ex + ey * ey + ez * ez
-                        if (
-                            warned
-                            or not (e2 <= fly2 and e2 - e2 == 0.0)
-                            or (ground is not None and (pos[2] < ground or d.ncon))
-                        ):
-                            stop = state_termination(plant, pos, rp, fly2, ground, bool(warned))
-                            if stop is not None:
-                                reason = stop
-                                break
-                        if bar is not None and i % 2000 == 0:
-                            bar.update(t - bar.n)
-                    else:  # a full chunk (or the last one): to the sinks
-                        flush(start, end - start)
-                        start = end
-                        if interrupt is not None and (signum := interrupt()):
-                            raise RunInterrupted(signum, start * dt)
-                        continue
-                    flush(start, i + 1 - start)  # stopped early: every row so far
-                    break
-            except struct.error as exc:
-                # a value of the row is not a float, or the controller's signals have the wrong
-                # size
-                raise ValueError(
-                    f"step {i}: cannot record the row ({exc}); controller '{ctrl.name}' must "
-                    f"return {n_signals} floats from signals() (signal_sizes, see tick_signals) "
-                    "and 4 from update()"
-                ) from exc
-        wall_s = time.perf_counter() - t_loop - sink_ns / 1e9
-        if bar is not None:
-            bar.close()
-            bar = None
-        n_rows = i + 1 if n_steps else 0  # every iteration records its row before it can stop
-        sim_time = n_rows * dt
-        metrics = online.result(
-            sim_time, wall_s, ctrl.uses_velocity, ctrl.enabled_oracle, ctrl.velocity_source
-        )
-        checks = evaluate_thresholds(metrics, sc.thresholds)
-        violations = [c for c in checks if not c["passed"]]
-        msg = _MESSAGES[reason]
-        if reason.early:
-            msg = f"{msg} at t = {sim_time:.3f} s"
-        if warned:
-            msg = f"{msg} (MuJoCo: {warned[0].strip()})"
-        meta.update(
-            {
-                "simulated_time_s": sim_time,
-                "control_substeps": sub,  # the controller ticked at rows 0, sub, 2 sub, ...
-                "termination": {"reason": reason.value, "message": msg},
-                "metrics": metrics,
-            }
-        )
-        if writer is not None:
-            writer.close(meta)
-    except BaseException:
-        if bar is not None:
-            bar.close()
-        if writer is not None:
-            writer.abort()
-        raise
-    if keeper is not None:
-        episode = keeper.episode(sc.name, n_rows, dt, empty, meta)
-    else:
-        episode = Episode(sc.name, np.zeros(0), {}, meta)
+                    if bar is not None and i % 2000 == 0:
+                        bar.update(t - bar.n)
+                else:  # a full chunk (or the last one): to the sinks
+                    flush(start, end - start)
+                    start = end
+                    if interrupt is not None and (signum := interrupt()):
+                        raise RunInterrupted(signum, start * dt)
+                    continue
+                flush(start, i + 1 - start)  # stopped early: every row so far
+                break
+        except struct.error as exc:
+            # a value of the row is not a float, or the controller's signals have the wrong size
+            raise ValueError(
+                f"step {i}: cannot record the row ({exc}); controller '{ctrl.name}' must "
+                f"return {out.n_signals} floats from signals() (signal_sizes, see tick_signals) "
+                "and 4 from update()"
+            ) from exc
+    wall_s = time.perf_counter() - t_loop - out.sink_ns / 1e9
+    n_rows = i + 1 if n_steps else 0  # every iteration records its row before it can stop
+    return _End(reason, n_rows, list(warned), wall_s)
+
+
+def _finish(setup: Setup, out: _Sinks, end: _End, startup_s: float) -> Result:
+    """Scores the run: metrics, thresholds, the termination message, the final meta (which
+    finishes the recording), and the Result with the episode."""
+    sc, ctrl = setup.scenario, setup.controller
+    sim_time = end.n_rows * sc.timestep
+    metrics = out.online.result(
+        sim_time, end.wall_s, ctrl.uses_velocity, ctrl.enabled_oracle, ctrl.velocity_source
+    )
+    checks = evaluate_thresholds(metrics, sc.thresholds)
+    violations = [c for c in checks if not c["passed"]]
+    msg = _MESSAGES[end.reason]
+    if end.reason.early:
+        msg = f"{msg} at t = {sim_time:.3f} s"
+    if end.warned:
+        msg = f"{msg} (MuJoCo: {end.warned[0].strip()})"
+    out.meta.update(
+        {
+            "simulated_time_s": sim_time,
+            "control_substeps": sc.control_substeps,  # the controller ticked at 0, sub, 2 sub ...
+            "termination": {"reason": end.reason.value, "message": msg},
+            "metrics": metrics,
+        }
+    )
+    out.close(out.meta)
     return Result(
-        sc, episode, metrics, checks, reason, msg, wall_s, startup_s, violations, plant.model
+        sc,
+        out.episode(end.n_rows),
+        metrics,
+        checks,
+        end.reason,
+        msg,
+        end.wall_s,
+        startup_s,
+        violations,
+        setup.plant.model,
     )
 
 
-_ROW_LAYOUT: tuple[tuple[str, int], ...] = (
-    ("truth/position", 3),  # qpos of the free joint ...
-    ("truth/quaternion", 4),
-    ("truth/velocity", 3),  # ... and its qvel
-    ("truth/angular_velocity", 3),
-    ("reference/position", 3),
-    ("reference/velocity", 3),
-    ("reference/acceleration", 3),
-    ("reference/yaw", 1),
-    ("measurement/position", 3),
-    ("measurement/specific_force", 3),
-    ("measurement/angular_rate", 3),
-    ("estimator/quaternion", 4),
-    ("estimator/gyro_bias", 3),
-    ("estimator/innovation", 3),
-    ("truth/gyro_bias", 3),  # in the gyro sample of the last controller tick
-    ("_tick/quaternion", 4),  # truth at the last controller tick (not a series: for the errors)
-    ("rotor/command", 4),
-    ("rotor/force", 4),
-    ("disturbance/force", 3),
-    ("disturbance/torque", 3),
-    ("plant/gyroscopic_torque", 3),
-)
-"""The columns of a row of the run loop's buffer, in order; the controller's signals follow."""
-_ROW_WIDTH = sum(k for _, k in _ROW_LAYOUT)
+_ROW_LAYOUT = ROW_LAYOUT  # the old names (quadmj.rows holds the layout)
+_ROW_WIDTH = ROW_WIDTH
 
 
 def _chunk_series(setup: Setup, rows: np.ndarray, start: int = 0) -> dict[str, np.ndarray]:
-    """The episode series of a chunk of the row buffer (n rows of ``_ROW_LAYOUT`` + signals),
+    """The episode series of a chunk of the row buffer (n rows of ``ROW_LAYOUT`` + signals),
     derived series included; ``start``: the episode row of the chunk's first row. Row by row,
     so chunks concatenate to the whole episode's series."""
     plant = setup.plant
@@ -710,14 +792,14 @@ def _chunk_series(setup: Setup, rows: np.ndarray, start: int = 0) -> dict[str, n
     n = rows.shape[0]
     col: dict[str, np.ndarray] = {}
     c = 0
-    for key, k in _ROW_LAYOUT:
+    for key, k in ROW_LAYOUT:
         col[key] = rows[:, c] if k == 1 else rows[:, c : c + k]
         c += k
     # The series in their documented order (quadmj.episode), derived ones in between.
-    s: dict[str, np.ndarray] = {key: col[key] for key, _ in _ROW_LAYOUT[:4]}  # truth/...
+    s: dict[str, np.ndarray] = {key: col[key] for key, _ in ROW_LAYOUT[:4]}  # truth/...
     # bit for bit euler_from_quat of each row (the controller's own conversion)
     s["truth/euler"] = euler_array(col["truth/quaternion"], exact=True)
-    for key, _ in _ROW_LAYOUT[4:11]:  # reference/... and measurement/...
+    for key, _ in ROW_LAYOUT[4:11]:  # reference/... and measurement/...
         s[key] = col[key]
     s["error/position"] = s["truth/position"] - s["reference/position"]
     for key in ("estimator/quaternion", "estimator/gyro_bias", "estimator/innovation"):
@@ -745,7 +827,7 @@ def _chunk_series(setup: Setup, rows: np.ndarray, start: int = 0) -> dict[str, n
     for key in ("disturbance/force", "disturbance/torque", "plant/gyroscopic_torque"):
         s[key] = col[key]
     if sum(ctrl.signal_sizes) and n:
-        c = _ROW_WIDTH
+        c = ROW_WIDTH
         sig: dict[str, np.ndarray] = {}
         for name, size in ctrl.tick_signals():
             sig[name] = rows[:, c] if size == 1 else rows[:, c : c + size]

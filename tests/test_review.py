@@ -15,6 +15,7 @@ from quadmj.recording.blueprint import TAB_TITLES, build_blueprint, camera, shap
 from quadmj.recording.events import reference_bounds, scenario_events, transient_window
 from quadmj.recording.review import MARKERS_ENTITY, ReviewWriter
 from quadmj.recording.style import _component_names
+from quadmj.recording.views import ViewSample
 
 DT = 1e-3
 
@@ -231,7 +232,7 @@ def test_series_names_carry_units():
 
 
 def test_view_data_is_bounded_and_keeps_the_exact_extent():
-    from quadmj.recording.review import VIEW_DATA_ROWS, view_data
+    from quadmj.recording.views import VIEW_DATA_ROWS, view_data
 
     n = 50_001
     t = np.arange(n) * DT
@@ -255,16 +256,16 @@ def test_view_data_sample_does_not_depend_on_the_chunking():
     series["error/position"][100, 1] = np.nan
     series["error/position"][8_000, 2] = np.inf
     series["reference/yaw"][:50] = np.nan
-    whole = ReviewWriter("demo", shapes_of(series), {})
-    whole._keep_sample(t, series, {})
-    chunked = ReviewWriter("demo", shapes_of(series), {})
+    whole = ViewSample()
+    whole.add(t, series, {})
+    chunked = ViewSample()
     for start in range(0, n, 997):
         part = {k: v[start : start + 997] for k, v in series.items()}
-        chunked._keep_sample(t[start : start + 997], part, {})
-    a, b = whole.view_data(), chunked.view_data()
+        chunked.add(t[start : start + 997], part, {})
+    a, b = whole.data(), chunked.data()
     assert a is not None and b is not None
     np.testing.assert_array_equal(a.t, b.t)
-    np.testing.assert_array_equal(a.t, t[:: whole._stride])
+    np.testing.assert_array_equal(a.t, t[:: whole.stride])
     for key in series:
         np.testing.assert_array_equal(a.values[key], b.values[key])
     finite = series["error/position"][np.isfinite(series["error/position"])]
@@ -273,7 +274,7 @@ def test_view_data_sample_does_not_depend_on_the_chunking():
 
 
 def test_finite_extent_skips_nan_and_infinities():
-    from quadmj.recording.review import _finite_extent
+    from quadmj.recording.views import _finite_extent
 
     assert _finite_extent(np.array([[1.0, -2.0], [3.0, 0.5]])) == (-2.0, 3.0)
     assert _finite_extent(np.array([1.0, np.nan, -4.0])) == (-4.0, 1.0)
@@ -284,7 +285,7 @@ def test_finite_extent_skips_nan_and_infinities():
 
 def test_legend_goes_where_it_hides_no_data():
     from quadmj.recording.blueprint import legend_corner
-    from quadmj.recording.review import view_data
+    from quadmj.recording.views import view_data
 
     t = np.arange(40_000) * DT
     step = np.where((t >= 20) & (t < 30), 0.785, 0.0)  # the paper's yaw step and its return
@@ -295,7 +296,7 @@ def test_legend_goes_where_it_hides_no_data():
 
 
 def test_flat_series_get_a_minimum_span():
-    from quadmj.recording.review import MIN_SPAN, narrow_ranges, view_data
+    from quadmj.recording.views import MIN_SPAN, narrow_ranges, view_data
 
     n = 3000
     t = np.arange(n) * DT
@@ -336,3 +337,40 @@ def test_shared_view_properties_are_what_rerun_builds_from_the_plain_arguments()
     )
     assert props(shared) == props(plain) and len(props(plain)) >= 4
     assert _time_ranges(0.0, 3.0) is _time_ranges(0.0, 3.0)
+
+
+SCENARIO_FILES = sorted((Path(__file__).resolve().parent.parent / "scenarios").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=lambda p: p.stem)
+def test_recording_context_from_the_scenario_equals_the_one_read_from_its_meta(path):
+    # A run builds its recording's description from the typed Scenario; write_recording of an
+    # episode reads it from meta["scenario"] (Scenario.to_dict). Same run, same description.
+    from quadmj.recording.context import RecordingContext
+    from quadmj.scenario import load_scenario
+
+    sc = load_scenario(path)
+    meta = {
+        "scenario": sc.to_dict(),
+        "seed": sc.seed,
+        "hover_force_n": 4.9,
+        "rotor_speed_limits": [0.0, 1200.0],
+    }
+    typed = RecordingContext.from_scenario(sc, meta)
+    assert typed == RecordingContext.from_meta(meta)
+    assert typed.duration == sc.duration
+    assert typed.rotor_speed_limits == (0.0, 1200.0)
+    assert list(typed.events) == scenario_events(meta)
+    assert typed.reference_bounds == reference_bounds(meta)
+    for kind in ("start", "yaw"):
+        assert typed.transient_window(kind) == transient_window(meta, kind)
+
+
+def test_recording_context_of_a_foreign_meta_is_empty_not_an_error():
+    from quadmj.recording.context import RecordingContext
+
+    ctx = RecordingContext.from_meta({"scenario": {"reference": {"type": "nonsense"}}})
+    assert ctx == RecordingContext()
+    assert ctx.transient_window("yaw") == (0.0, 3.0)
+    limits = RecordingContext.from_meta({"rotor_speed_limits": [0.0, float("inf")]})
+    assert limits.rotor_speed_limits is None

@@ -4,10 +4,9 @@ vehicle drawing: entity and property names, the timeline, and small encoding hel
 from __future__ import annotations
 
 import functools
-import math
 import re
 import uuid
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from typing import Any, Protocol, TypeGuard
 
 import numpy as np
@@ -23,6 +22,9 @@ TIMELINE = "sim_time"
 
 POSE_RATE_HZ = 100.0
 """Rate of the 3D pose, thrust arrows and path polylines. Scalar series stay at full rate."""
+
+MARKERS_ENTITY = "markers"
+"""Entity of the review markers (one ``rr.TextLog`` row per instant, see ``review``)."""
 
 _LAYOUT_PROPERTY = "layout"
 _THRUST_PROPERTY = "thrust_arrows"
@@ -102,30 +104,6 @@ class ChunkBatch:
         if self.chunks:
             chunks, self.chunks = self.chunks, []
             self.rec.send_chunks(chunks)
-
-
-def _barrier_bounds(meta: Mapping[str, Any]) -> dict[str, float]:
-    widths = meta.get("barrier_widths")
-    if not isinstance(widths, Mapping):
-        return {}
-    out: dict[str, float] = {}
-    for axis in ("roll", "pitch", "yaw"):
-        kb = widths.get(axis)
-        if _is_number(kb) and math.isfinite(float(kb)):
-            out[f"+kb {axis}"] = float(kb)
-            out[f"-kb {axis}"] = -float(kb)
-    return out
-
-
-def _rotor_speed_limits(meta: Mapping[str, Any]) -> tuple[float, float] | None:
-    limits = meta.get("rotor_speed_limits")
-    if (
-        isinstance(limits, list | tuple)
-        and len(limits) == 2
-        and all(_is_number(v) and math.isfinite(float(v)) for v in limits)
-    ):
-        return float(limits[0]), float(limits[1])
-    return None
 
 
 def _is_number(value: Any) -> TypeGuard[float]:

@@ -1,8 +1,9 @@
 """The default Rerun blueprint stored in every recording: a layout designed for reviewing a run.
 
-:func:`build_blueprint` is a pure function of the run's name, its series' shapes and ``meta``
-(the resolved scenario in ``meta["scenario"]``), so a streaming writer or a live viewer builds
-the same layout before the first step. Layout (see ``docs/recording.md``):
+:func:`build_blueprint` is a pure function of the run's name, its series' shapes and its
+description (:class:`~quadmj.recording.context.RecordingContext`: the scenario's duration,
+events and reference box), so a streaming writer or a live viewer builds the same layout before
+the first step. Layout (see ``docs/recording.md``):
 
 * left: the 3D view, its camera framed on the reference path and the start (from the scenario),
   above the **Markers** text log (click a row to jump to that instant);
@@ -24,16 +25,10 @@ import numpy as np
 import rerun.blueprint as rrb
 from rerun.blueprint.encodings import TextLogColumn
 
-from quadmj.recording._format import TIMELINE
-from quadmj.recording.events import reference_bounds, scenario_duration, transient_window
-from quadmj.recording.review import (
-    MARKERS_ENTITY,
-    ViewData,
-    derived_shapes,
-    narrow_ranges,
-    view_data,
-)
+from quadmj.recording._format import MARKERS_ENTITY, TIMELINE
+from quadmj.recording.context import RecordingContext, as_context
 from quadmj.recording.style import series_lines
+from quadmj.recording.views import ViewData, derived_shapes, narrow_ranges, view_data
 
 __all__ = [
     "TAB_TITLES",
@@ -68,15 +63,16 @@ def shapes_of(series: Mapping[str, Any]) -> dict[str, tuple[int, ...]]:
 
 def blueprint_for_episode(episode: Any) -> rrb.Blueprint:
     """The default blueprint of a recording of ``episode`` (what the writer stores)."""
+    context = RecordingContext.from_meta(episode.meta)
     if not len(episode.t):
-        return build_blueprint(episode.name, {}, episode.meta)
-    data = view_data(episode.name, episode.t, episode.series, episode.meta)
-    return build_blueprint(episode.name, shapes_of(episode.series), episode.meta, data=data)
+        return build_blueprint(episode.name, {}, context)
+    data = view_data(episode.name, episode.t, episode.series, context)
+    return build_blueprint(episode.name, shapes_of(episode.series), context, data=data)
 
 
-def camera(meta: Mapping[str, Any]) -> rrb.EyeControls3D | None:
+def camera(meta: Mapping[str, Any] | RecordingContext) -> rrb.EyeControls3D | None:
     """An orbit eye that frames the reference path and the start, or None (viewer default)."""
-    bounds = reference_bounds(meta)
+    bounds = as_context(meta).reference_bounds
     if bounds is None:
         return None
     lo = np.asarray(bounds[0], dtype=np.float64) - _VEHICLE_PAD_M
@@ -182,12 +178,15 @@ def _y_axis(lo: float, hi: float) -> rrb.ScalarAxis:
 def build_blueprint(
     name: str,
     shapes: Mapping[str, Sequence[int]],
-    meta: Mapping[str, Any],
+    meta: Mapping[str, Any] | RecordingContext,
     *,
     data: ViewData | None = None,
     active_tab: int | None = None,
 ) -> rrb.Blueprint:
     """The review layout of a run with these series (``shapes``: key -> trailing shape).
+
+    ``meta``: the run's description (:class:`~quadmj.recording.context.RecordingContext`), or
+    an episode's meta to read it from.
 
     Views list only entities the file will contain: the episode's series and the ``derived/...``
     helper plots of :func:`quadmj.recording.review.derived_shapes`. An empty ``shapes`` (an
@@ -199,12 +198,13 @@ def build_blueprint(
     corner where it covers the fewest samples (without data: top right). All other views
     auto-scale to their data.
     """
+    context = as_context(meta)
     narrow = narrow_ranges(data)
     shapes = {k: tuple(v) for k, v in shapes.items()}
-    derived = derived_shapes(shapes, meta) if shapes else {}
+    derived = derived_shapes(shapes, context) if shapes else {}
     present = set(shapes) | set(derived)
-    start = transient_window(meta, "start")
-    yaw_window = transient_window(meta, "yaw")
+    start = context.transient_window("start")
+    yaw_window = context.transient_window("yaw")
 
     def have(*keys: str) -> list[str]:
         return [f"/{k}" for k in keys if k in present]
@@ -370,12 +370,12 @@ def build_blueprint(
     if not tabs and shapes:  # nothing standard: one plot of everything that is not 3D
         tabs.append(plot("All series", ["/**", "- /world/**", f"- /{MARKERS_ENTITY}"]))
 
-    duration = scenario_duration(meta)
+    duration = context.duration
     spatial = rrb.Spatial3DView(
         origin="/world",
         name=f"{name} (3D)" if duration is None else f"{name} (3D, {duration:g} s)",
         line_grid=rrb.LineGrid3D(visible=True, spacing=0.5),
-        eye_controls=camera(meta),
+        eye_controls=camera(context),
     )
     left: Any = spatial
     if shapes:

@@ -30,29 +30,38 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import rerun as rr
 
 from quadmj.recording._format import (
+    MARKERS_ENTITY,
     TIMELINE,
     ColumnSender,
     _nanoseconds,
-    _rotor_speed_limits,
     scalar_column,
 )
-from quadmj.recording.events import Event, scenario_events
+from quadmj.recording.blueprint import build_blueprint
+from quadmj.recording.context import RecordingContext, as_context
+from quadmj.recording.events import Event
 from quadmj.recording.style import (
     ACTUAL_COLOR,
     AGGREGATION,
     BOUND_COLOR,
-    COMMANDED_COLOR,
     DESIRED_COLOR,
     _component_colors,
     rotor_widths,
-    unit,
+)
+from quadmj.recording.views import (  # ViewData .. view_data: also importable from here
+    ANGLES,
+    AXES,
+    DerivedPlots,
+    ViewData,
+    ViewSample,
+    derived_shapes,
+    narrow_ranges,
+    view_data,
 )
 
 __all__ = [
@@ -64,91 +73,37 @@ __all__ = [
     "view_data",
 ]
 
-MARKERS_ENTITY = "markers"
-
 MARGIN_MARK_BELOW = 1e-3
 """The barrier-margin minimum is marked only when the margin fell below 1 by more than this."""
-
-# Narrowest y span of a view [unit]: a series flat to round-off (x, y of the paper scenario: 1e-17)
-# is shown on this span around its value instead of being blown up to fill the plot.
-MIN_SPAN = {"m": 2e-3, "m/s": 2e-3, "rad": 2e-3, "rad/s": 2e-2, "N": 2e-2, "N m": 2e-3}
-_DERIVED_UNITS = {
-    "derived/position/": "m",
-    "derived/filter/": "m/s",
-    "derived/attitude/": "rad",
-    "derived/rotor_speed_deviation": "rad/s",
-}
-
-_AXES = ("x", "y", "z")
-_ANGLES = ("roll", "pitch", "yaw")
-_ATTITUDE_SOURCES = (
-    ("truth/euler", "actual", ACTUAL_COLOR, 2.5),
-    ("controller/attitude_commanded", "commanded", COMMANDED_COLOR, 1.8),
-    ("controller/attitude_desired", "desired", DESIRED_COLOR, 1.2),
-)
-
-
-def _has(shapes: Mapping[str, Sequence[int]], key: str, shape: tuple[int, ...]) -> bool:
-    return key in shapes and tuple(shapes[key]) == shape
-
-
-def derived_shapes(
-    shapes: Mapping[str, Sequence[int]], meta: Mapping[str, Any]
-) -> dict[str, tuple[int, ...]]:
-    """The ``derived/...`` entities (and their widths) a run with these series gets."""
-    out: dict[str, tuple[int, ...]] = {}
-    if _has(shapes, "truth/position", (3,)) and _has(shapes, "reference/position", (3,)):
-        out |= {f"derived/position/{a}": (2,) for a in _AXES}
-    if (
-        _has(shapes, "controller/v", (3,))
-        and _has(shapes, "truth/velocity", (3,))
-        and _has(shapes, "reference/velocity", (3,))
-    ):
-        out |= {f"derived/filter/{a}": (2,) for a in _AXES}
-    sources = [s for s in _ATTITUDE_SOURCES if _has(shapes, s[0], (3,))]
-    if len(sources) >= 2:
-        out |= {f"derived/attitude/{a}": (len(sources),) for a in _ANGLES}
-    speed = shapes.get("rotor/speed")
-    if speed is not None and len(speed) == 1 and "rotor/force" in shapes:
-        if _hover_force(meta) is not None:
-            out["derived/rotor_speed_deviation"] = tuple(speed)
-        if _rotor_speed_limits(meta) is not None:
-            out["derived/rotor_speed_limits"] = (2,)
-    return out
-
-
-def _hover_force(meta: Mapping[str, Any]) -> float | None:
-    f = meta.get("hover_force_n")
-    return float(f) if isinstance(f, int | float) and math.isfinite(f) and f > 0 else None
 
 
 class ReviewWriter:
     """Helper plots and markers of one recording, written chunk by chunk."""
 
     def __init__(
-        self, name: str, shapes: Mapping[str, Sequence[int]], meta: Mapping[str, Any]
+        self,
+        name: str,
+        shapes: Mapping[str, Sequence[int]],
+        meta: Mapping[str, Any],
+        context: RecordingContext | None = None,
     ) -> None:
         self.name = name
         self.shapes = {k: tuple(v) for k, v in shapes.items()}
         self.meta = dict(meta)
-        self.derived = derived_shapes(self.shapes, self.meta)
-        self._attitude = [s for s in _ATTITUDE_SOURCES if _has(self.shapes, s[0], (3,))]
+        # the run's description, read once (from ``meta`` unless the run built it)
+        self.context = as_context(self.meta) if context is None else context
+        self.plots = DerivedPlots(self.shapes, self.context)
+        self.derived = self.plots.shapes
+        self._attitude = self.plots.attitude
         self._t0: float | None = None
         self._t_last: float | None = None
-        self._hover_speed: float | None = None
         # running extrema for the markers: (value, time, detail)
         self._sat_intervals: list[tuple[float, float]] = []
         self._sat_open: float | None = None  # start of an interval reaching the chunk's end
         self._margin_min: tuple[float, float, str] | None = None
         self._error_max: tuple[float, float, str] | None = None
         self._guard_first: float | None = None
-        # a bounded sample of what the views plot, for the blueprint sent at close
-        self._rows = 0
-        self._stride = 1  # a power of two: the sample holds the rows with index % stride == 0
-        self._sample_t: list[np.ndarray] = []
-        self._sample: dict[str, list[np.ndarray]] = {}
-        self._sample_first: list[int] = []  # the row index of each piece's first row
-        self._extent: dict[str, tuple[float, float]] = {}
+        self.sample = ViewSample()  # a bounded sample of what the views plot, for the blueprint
 
     # --- styling ---------------------------------------------------------------------------------
 
@@ -162,7 +117,7 @@ class ReviewWriter:
                 )
                 rec.log(entity, style, static=True)
 
-        for a in _AXES:
+        for a in AXES:
             lines(
                 f"derived/position/{a}",
                 [f"{a} actual [m]", f"{a}_d desired [m]"],
@@ -175,7 +130,7 @@ class ReviewWriter:
                 [ACTUAL_COLOR, DESIRED_COLOR],
                 [2.5, 1.5],
             )
-        for a in _ANGLES:
+        for a in ANGLES:
             lines(
                 f"derived/attitude/{a}",
                 [f"{a} {label} [rad]" for _, label, _, _ in self._attitude],
@@ -219,87 +174,15 @@ class ReviewWriter:
         for entity, values in derived.items():
             rec.send_columns(entity, indexes=[times], columns=[scalar_column(values)])
         self._track(t, series)
-        self._keep_sample(t, series, derived)
-
-    def _keep_sample(
-        self, t: np.ndarray, series: Mapping[str, np.ndarray], derived: Mapping[str, np.ndarray]
-    ) -> None:
-        """Every ``stride``-th row (the stride doubles to keep <= VIEW_DATA_ROWS) and extents."""
-        n = t.size
-        first = -self._rows % self._stride  # the first row of this chunk that is a multiple
-        self._rows += n
-        values = {k: np.asarray(v, dtype=np.float64).reshape(n, -1) for k, v in series.items()}
-        values |= derived
-        for entity, arr in values.items():
-            extent = _finite_extent(arr)
-            if extent is not None:
-                lo, hi = extent
-                old = self._extent.get(entity)
-                self._extent[entity] = (
-                    (lo, hi) if old is None else (min(old[0], lo), max(old[1], hi))
-                )
-        keep = slice(first, n, self._stride)
-        self._sample_first.append(self._rows - n + first)
-        self._sample_t.append(t[keep].copy())
-        for entity, arr in values.items():
-            self._sample.setdefault(entity, []).append(arr[keep].copy())
-        while self._rows / self._stride > VIEW_DATA_ROWS:
-            # the sample holds rows 0, s, 2s, ...: every second one is a multiple of 2s. Each
-            # piece keeps its own (half as many rows copied as concatenating them all first)
-            s = self._stride
-            self._stride *= 2
-            starts = [(g // s) % 2 for g in self._sample_first]
-            self._sample_first = [
-                g + a * s for g, a in zip(self._sample_first, starts, strict=True)
-            ]
-            self._sample_t = [v[a::2].copy() for v, a in zip(self._sample_t, starts, strict=True)]
-            for entity, pieces in self._sample.items():
-                self._sample[entity] = [v[a::2].copy() for v, a in zip(pieces, starts, strict=True)]
+        self.sample.add(t, series, derived)
 
     def view_data(self) -> ViewData | None:
         """The sample of the run so far, for :func:`~quadmj.recording.blueprint.build_blueprint`."""
-        if not self._sample_t:
-            return None
-        return ViewData(
-            np.concatenate(self._sample_t),
-            {k: np.concatenate(v) for k, v in self._sample.items()},
-            dict(self._extent),
-        )
+        return self.sample.data()
 
     def derived_arrays(self, series: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """The helper plots' rows (entity -> (rows, columns)) for these rows of the series."""
-        d = self.derived
-        out: dict[str, np.ndarray] = {}
-        for i, a in enumerate(_AXES):
-            if f"derived/position/{a}" in d:
-                out[f"derived/position/{a}"] = np.column_stack(
-                    [series["truth/position"][:, i], series["reference/position"][:, i]]
-                )
-            if f"derived/filter/{a}" in d:
-                de = series["truth/velocity"][:, i] - series["reference/velocity"][:, i]
-                out[f"derived/filter/{a}"] = np.column_stack([series["controller/v"][:, i], de])
-        for i, a in enumerate(_ANGLES):
-            if f"derived/attitude/{a}" in d:
-                out[f"derived/attitude/{a}"] = np.column_stack(
-                    [series[key][:, i] for key, *_ in self._attitude]
-                )
-        if "derived/rotor_speed_deviation" in d:
-            speed = np.asarray(series["rotor/speed"], dtype=np.float64)
-            hover = self._hover(speed, np.asarray(series["rotor/force"], dtype=np.float64))
-            if hover is not None:
-                out["derived/rotor_speed_deviation"] = speed - hover
-        return out
-
-    def _hover(self, speed: np.ndarray, force: np.ndarray) -> float | None:
-        """Hover speed sqrt(m g / 4 / k), with k = force / speed^2 read from the data."""
-        if self._hover_speed is None:
-            ok = np.isfinite(speed) & np.isfinite(force) & (speed > 1.0)
-            hover_force = _hover_force(self.meta)
-            if ok.any() and hover_force is not None:
-                k = float(np.median(force[ok] / speed[ok] ** 2))
-                if k > 0:
-                    self._hover_speed = math.sqrt(hover_force / k)
-        return self._hover_speed
+        return self.plots.arrays(series)
 
     def _track(self, t: np.ndarray, series: Mapping[str, np.ndarray]) -> None:
         sat = series.get("rotor/saturated")
@@ -341,7 +224,7 @@ class ReviewWriter:
             value = float(e[i, j])
             if math.isfinite(value) and (self._error_max is None or value > self._error_max[0]):
                 signed = float(np.asarray(err)[i].reshape(-1)[j])
-                self._error_max = (value, float(t[i]), f"{_AXES[j] if j < 3 else j}={signed:+.4g}")
+                self._error_max = (value, float(t[i]), f"{AXES[j] if j < 3 else j}={signed:+.4g}")
 
     # --- at the end ------------------------------------------------------------------------------
 
@@ -350,9 +233,7 @@ class ReviewWriter:
         meta = self.meta if meta is None else meta
         t0, t1 = self._t0, self._t_last
         out = [
-            e
-            for e in scenario_events(meta)
-            if t0 is not None and t1 is not None and t0 <= e.t <= t1
+            e for e in self.context.events if t0 is not None and t1 is not None and t0 <= e.t <= t1
         ]
         intervals = list(self._sat_intervals)
         if self._sat_open is not None:
@@ -397,17 +278,14 @@ class ReviewWriter:
         """
         if self._t0 is None or self._t_last is None:
             return
-        from quadmj.recording.blueprint import build_blueprint  # blueprint imports this module
-
-        final = dict(self.meta) if meta is None else dict(meta)
         rec.send_blueprint(
-            build_blueprint(self.name, self.shapes, final, data=self.view_data()),
+            build_blueprint(self.name, self.shapes, self.context, data=self.view_data()),
             make_active=True,
             make_default=True,
         )
         ends = np.unique([self._t0, self._t_last])
         times = rr.TimeColumn(TIMELINE, duration=_nanoseconds(ends))
-        limits = _rotor_speed_limits(self.meta)
+        limits = self.context.rotor_speed_limits
         if "derived/rotor_speed_limits" in self.derived and limits is not None:
             values = np.tile(np.array(limits, dtype=np.float64), (ends.size, 1))
             rec.send_columns(
@@ -424,71 +302,3 @@ class ReviewWriter:
                     text=[e.text for e in events], level=[e.level for e in events]
                 ),
             )
-
-
-def _finite_extent(arr: np.ndarray) -> tuple[float, float] | None:
-    """(min, max) of the finite values of ``arr`` (None: there are none).
-
-    Two plain reductions when every value is finite (a NaN makes the minimum NaN, an infinity
-    makes an extremum infinite), the masked gather only otherwise: the extents are taken over
-    every row of every series and helper plot, so this runs over all of a run's data.
-    """
-    if arr.size == 0:
-        return None
-    lo, hi = float(arr.min()), float(arr.max())
-    if math.isfinite(lo) and math.isfinite(hi):
-        return lo, hi
-    finite = arr[np.isfinite(arr)]
-    if not finite.size:
-        return None
-    return float(finite.min()), float(finite.max())
-
-
-@dataclass(frozen=True)
-class ViewData:
-    """What the blueprint may know of the data (known at the end of a run).
-
-    ``t`` [s] and ``values`` (entity -> (rows, columns) float64: the series and the helper
-    plots): every ``stride``-th row, at most :data:`VIEW_DATA_ROWS`; ``extent``: entity ->
-    (min, max) of its finite values over *every* row (the sample may miss a narrow peak).
-    """
-
-    t: np.ndarray
-    values: Mapping[str, np.ndarray]
-    extent: Mapping[str, tuple[float, float]]
-
-
-VIEW_DATA_ROWS = 4000
-
-
-def view_data(
-    name: str, t: np.ndarray, series: Mapping[str, np.ndarray], meta: Mapping[str, Any]
-) -> ViewData | None:
-    """The :class:`ViewData` of a whole run (None for an empty one), as a writer collects it."""
-    t = np.asarray(t, dtype=np.float64).reshape(-1)
-    review = ReviewWriter(name, {k: np.shape(v)[1:] for k, v in series.items()}, meta)
-    for start in range(0, t.size, 4096):
-        part = {k: np.asarray(v)[start : start + 4096] for k, v in series.items()}
-        review._keep_sample(t[start : start + 4096], part, review.derived_arrays(part))
-    return review.view_data()
-
-
-def narrow_ranges(data: ViewData | None) -> dict[str, tuple[float, float]]:
-    """Y ranges for the entities whose data span less than :data:`MIN_SPAN` of their unit.
-
-    Every other entity is left to the viewer's auto-scaling (the data set the scale).
-    """
-    out: dict[str, tuple[float, float]] = {}
-    if data is None:
-        return out
-    for entity, (lo, hi) in data.extent.items():
-        u = unit(entity)
-        if u is None:
-            u = next((v for k, v in _DERIVED_UNITS.items() if entity.startswith(k)), None)
-        span = MIN_SPAN.get(u or "")
-        if span is None:
-            continue
-        if hi - lo < span:
-            mid = 0.5 * (lo + hi)
-            out[entity] = (mid - span / 2, mid + span / 2)
-    return out

@@ -33,6 +33,7 @@ from quadmj.recording._format import (
     scalar_column,
 )
 from quadmj.recording.blueprint import build_blueprint
+from quadmj.recording.context import RecordingContext
 from quadmj.recording.live import LiveView, flush, open_sinks
 from quadmj.recording.review import ReviewWriter
 from quadmj.recording.style import series_lines
@@ -172,6 +173,8 @@ class RecordingWriter:
         first chunk).
       live: also stream to this viewer as the rows come (``--spawn`` / ``--connect``); the file
         is written all the same.
+      context: the run's description (:class:`~quadmj.recording.context.RecordingContext`),
+        built by the run from its scenario; None: read from ``meta``.
 
     Raises:
       ValueError: a reserved or invalid series key. RuntimeError: Rerun logging is disabled.
@@ -191,6 +194,7 @@ class RecordingWriter:
         pose_stride: int = 10,
         thrust_reference: float | None = None,
         live: LiveView | None = None,
+        context: RecordingContext | None = None,
     ):
         for key in shapes:
             if not key or key.startswith("/") or key.startswith(_RESERVED_PREFIXES):
@@ -199,12 +203,10 @@ class RecordingWriter:
         self.name = name
         self.shapes = dict(shapes)
         self.meta = meta
+        self.context = RecordingContext.from_meta(meta) if context is None else context
         self.every = max(1, int(every))
         if recording_id is None:
-            seed = meta.get("seed")
-            if seed is None and isinstance(meta.get("scenario"), Mapping):
-                seed = meta["scenario"].get("seed")
-            recording_id = recording_id_for(name, seed)
+            recording_id = recording_id_for(name, self.context.seed)
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
         if not rr.is_enabled(rec):
             raise RuntimeError(
@@ -215,8 +217,8 @@ class RecordingWriter:
         view_shapes = {} if empty else self.shapes
         # the file, and with ``live`` a viewer too: one stream, one blueprint (recording.live)
         self.live = live
-        open_sinks(rec, self.path, build_blueprint(name, view_shapes, meta), live)
-        self.review = ReviewWriter(name, view_shapes, meta)
+        open_sinks(rec, self.path, build_blueprint(name, view_shapes, self.context), live)
+        self.review = ReviewWriter(name, view_shapes, meta, self.context)
         self._open = True
         try:
             rec.send_recording_name(name)
