@@ -47,7 +47,7 @@ from quadmj.rows import ROW_LAYOUT, ROW_WIDTH, row_width
 from quadmj.scenario import Scenario
 from quadmj.sensors import SensorLayer
 from quadmj.trajectories import build_trajectory
-from quadmj.types import Oracle
+from quadmj.types import Measurement, Oracle, Quat, Reference, Vec3
 
 if TYPE_CHECKING:  # rerun is imported only when a run records
     from quadmj.recording.live import LiveView
@@ -466,11 +466,11 @@ class _FirstState:
     """Row 0 before the loop: the reset state's reference, measurement and the started
     controller's first tick inputs (see :func:`_first_state`)."""
 
-    ref: Any
-    meas: Any
+    ref: Reference
+    meas: Measurement
     oracle: Oracle | None
-    tick_q: tuple[float, float, float, float]  # the true attitude at the last controller tick
-    tick_b: Any  # the true gyro bias at the last controller tick
+    tick_q: Quat  # the true attitude at the last controller tick
+    tick_b: Vec3  # the true gyro bias at the last controller tick
 
 
 def _first_state(setup: Setup) -> _FirstState:
