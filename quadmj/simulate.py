@@ -13,6 +13,17 @@ What is sampled when (physics step i, time t_i = i dt, state x_i):
 
 Only this module and :mod:`quadmj.plant` handle ``MjData``. A controller gets ``Measurement`` and
 ``Reference`` tuples and, when the scenario enables the oracle channel, an ``Oracle``.
+
+:func:`run` is three stages (docs/architecture.md has the picture):
+
+* build: :func:`build` (the scenario's parts: plant, controller with its estimator, reference,
+  disturbances, sensors), ``_first_state`` (x_0 and the controller started on it) and
+  ``_Sinks`` (the row buffer and what its chunks go to: online metrics, the in-memory episode,
+  the ``.rrd`` writer with its live view, the caller's sinks);
+* the loop: ``_loop``, whose inner ``for`` body is the hot path (steps 1-5 above), handing each
+  chunk of rows to ``_Sinks.flush``;
+* finish: ``_finish`` (metrics, thresholds, termination message, final meta, the
+  :class:`Result`).
 """
 
 from __future__ import annotations
@@ -43,7 +54,7 @@ from quadmj.outputs import RunInterrupted
 from quadmj.plant import Plant, apply_overrides, load_spec, mujoco_warnings, vehicle_params
 from quadmj.preflight import check_resources
 from quadmj.rotations import quat_from_euler
-from quadmj.rows import ROW_LAYOUT, ROW_WIDTH, row_width
+from quadmj.rows import ROW_LAYOUT, ROW_WIDTH
 from quadmj.scenario import Scenario
 from quadmj.sensors import SensorLayer
 from quadmj.trajectories import build_trajectory
@@ -519,7 +530,7 @@ class _Sinks:
         self.dt = dt = sc.timestep
         self.n_steps = n_steps = round(sc.duration / dt)
         self.n_signals = sum(size for _, size in ctrl.tick_signals())  # floats of signals()
-        width = row_width(size for _, size in ctrl.tick_signals())
+        width = ROW_WIDTH + self.n_signals
         self.chunk = max(1, min(int(chunk_rows), n_steps))
         self.rows = np.empty((self.chunk, width))
         self.pack_row = struct.Struct(f"{width}d").pack_into
