@@ -27,9 +27,15 @@ conversions happen in :mod:`quadmj.recording.vehicle` (``_wxyz_to_xyzw``).
 
 Layout of the package: :mod:`~quadmj.recording.writer` (:func:`write_recording`),
 :mod:`~quadmj.recording.reader` (:func:`read_recording`, :func:`read_recording_meta`),
-:mod:`~quadmj.recording.blueprint` (the default layout, legend names and colours),
-:mod:`~quadmj.recording.vehicle` (the 3D scene drawn from the MJCF), and ``_format`` (names and
-encodings they share).
+:mod:`~quadmj.recording.context` (the one typed description of the run that the others read:
+duration, events, camera box, rotor limits), :mod:`~quadmj.recording.events` (the scenario's
+instants), :mod:`~quadmj.recording.views` (the helper plots and the sample of the data the layout
+may know), :mod:`~quadmj.recording.blueprint` (the default layout),
+:mod:`~quadmj.recording.review` (helper-plot rows and markers, chunk by chunk),
+:mod:`~quadmj.recording.style` (legend names and colours), :mod:`~quadmj.recording.vehicle` (the
+3D scene drawn from the MJCF), :mod:`~quadmj.recording.live` (a live viewer), and ``_format``
+(names and encodings they share). Each imports only the ones before it in
+``docs/architecture.md``'s picture (writer -> review -> blueprint -> views -> context -> events).
 """
 
 from __future__ import annotations

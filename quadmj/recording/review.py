@@ -229,7 +229,8 @@ class ReviewWriter:
     # --- at the end ------------------------------------------------------------------------------
 
     def events(self, meta: Mapping[str, Any] | None = None) -> list[Event]:
-        """Every marker of the run so far, sorted by time (``meta``: the final meta)."""
+        """Every marker of the run so far, sorted by time (``meta``: the final meta, for how the
+        run ended; the scenario's instants come from the run's description)."""
         meta = self.meta if meta is None else meta
         t0, t1 = self._t0, self._t_last
         out = [
