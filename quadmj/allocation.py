@@ -166,25 +166,31 @@ class Allocator:
         self._t_lo = max(self.f_min / ui for ui in u)
         self._t_hi = min(self.f_max / ui for ui in u)
 
-    def __call__(self, thrust: float, tau_x: float, tau_y: float, tau_z: float):
+    def __call__(
+        self, thrust: float, tau_x: float, tau_y: float, tau_z: float
+    ) -> tuple[Forces, Forces, bool]:
         """(forces, unsaturated, saturated), as :func:`allocate`."""
-        u, cx, cy, cz = self._cols
+        (u1, u2, u3, u4), (x1, x2, x3, x4), (y1, y2, y3, y4), (z1, z2, z3, z4) = self._cols
         f_min, f_max = self.f_min, self.f_max
-        xy = tuple(tau_x * a + tau_y * b for a, b in zip(cx, cy, strict=True))
-        z = tuple(tau_z * c for c in cz)
-        raw = tuple(thrust * ui + x + w for ui, x, w in zip(u, xy, z, strict=True))
+        xy: Forces = (tau_x * x1 + tau_y * y1, tau_x * x2 + tau_y * y2,
+                      tau_x * x3 + tau_y * y3, tau_x * x4 + tau_y * y4)  # fmt: skip
+        z: Forces = (tau_z * z1, tau_z * z2, tau_z * z3, tau_z * z4)
+        raw: Forces = (thrust * u1 + xy[0] + z[0], thrust * u2 + xy[1] + z[1],
+                       thrust * u3 + xy[2] + z[2], thrust * u4 + xy[3] + z[3])  # fmt: skip
         if min(raw) >= f_min and max(raw) <= f_max:
             return raw, raw, False
-        t = min(max(thrust, self._t_lo), self._t_hi)
-        a = tuple(t * ui for ui in u)
-        base = tuple(ai + x for ai, x in zip(a, xy, strict=True))
-        if min(base) >= f_min and max(base) <= f_max:
-            s = _max_scale(base, z, f_min, f_max)  # type: ignore[arg-type]
-            f = tuple(b + s * d for b, d in zip(base, z, strict=True))
-        else:
-            s = _max_scale(a, xy, f_min, f_max)  # type: ignore[arg-type]
-            f = tuple(ai + s * d for ai, d in zip(a, xy, strict=True))
-        out = tuple(min(max(x, f_min), f_max) for x in f)
+        t = min(max(thrust, self._t_lo), self._t_hi)  # 1. thrust first
+        a: Forces = (t * u1, t * u2, t * u3, t * u4)
+        base: Forces = (a[0] + xy[0], a[1] + xy[1], a[2] + xy[2], a[3] + xy[3])
+        if min(base) >= f_min and max(base) <= f_max:  # 2. tilt fits: as much yaw as fits
+            s = _max_scale(base, z, f_min, f_max)
+            f = (base[0] + s * z[0], base[1] + s * z[1], base[2] + s * z[2], base[3] + s * z[3])
+        else:  # 3. no yaw, as much tilt as fits, in its direction
+            s = _max_scale(a, xy, f_min, f_max)
+            f = (a[0] + s * xy[0], a[1] + s * xy[1], a[2] + s * xy[2], a[3] + s * xy[3])
+        lo, hi = f_min, f_max  # 4. final safety clip
+        out: Forces = (min(max(f[0], lo), hi), min(max(f[1], lo), hi),
+                       min(max(f[2], lo), hi), min(max(f[3], lo), hi))  # fmt: skip
         return out, raw, True
 
 

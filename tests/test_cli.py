@@ -365,10 +365,11 @@ def test_set_errors_found_while_building_name_set(capsys, tmp_path):
         tmp_path,
     )
     assert code == 2
-    assert err == [
+    # (the line is the vehicle file's, assets/quadrotor.xml, since the vehicle is attached)
+    assert len(err) == 1 and err[0].startswith(
         "error: --set: plant: the overridden model does not compile: Error: inertia must satisfy "
-        "A + B >= C; use 'balanceinertia' to fix Element name 'quadrotor', id 1, line 0"
-    ]
+        "A + B >= C; use 'balanceinertia' to fix Element name 'quadrotor', id 1, line "
+    ), err
     # the same problem written in the file names the file
     bad = tmp_path / "bad.yaml"
     text = (SCENARIOS / "roll_0p2.yaml").read_text()
