@@ -23,6 +23,7 @@ same floating-point operations as ever, so that every shipped result stays bit-i
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from functools import partial
 from typing import TYPE_CHECKING
@@ -209,3 +210,28 @@ def allocator(vehicle: VehicleParams) -> AllocateFn:
             f_max=vehicle.force_max,
         )
     return Allocator(mixing(vehicle), vehicle.force_min, vehicle.force_max)
+
+
+def torque_limits(
+    vehicle: VehicleParams, thrust: float | None = None
+) -> tuple[float, float, float]:
+    """The largest |tau_x|, |tau_y|, |tau_z| [N m] the rotors can give alone at a collective.
+
+    For each axis j: the largest s >= 0 with f_min <= T u + s M^-1 e_j <= f_max and with
+    -s as well (u = M^-1 e1), the other torques zero. At hover (``thrust`` None: m g) on the
+    paper's vehicle these are CONTROL_SPEC 2.1's l T/2 = 1.22 N m and (c/k) T = 1.50 N m: the
+    torque authority a vehicle's gains must respect.
+    """
+    t = vehicle.mass * vehicle.gravity if thrust is None else float(thrust)
+    inv = np.linalg.inv(mixing(vehicle))
+    base = t * inv[:, 0]
+    lo, hi = vehicle.force_min, vehicle.force_max
+    out = []
+    for j in (1, 2, 3):
+        col = inv[:, j]
+        s = math.inf
+        for a, b in zip(base, col, strict=True):
+            if b != 0.0:  # both signs of the torque: |b| s within the room on either side
+                s = min(s, (hi - a) / abs(b), (a - lo) / abs(b))
+        out.append(max(s, 0.0))
+    return out[0], out[1], out[2]

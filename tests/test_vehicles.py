@@ -558,3 +558,30 @@ def test_plant_model_is_a_full_custom_scene_or_a_scene_to_attach_into(tmp_path, 
     with pytest.raises(ModelError) as err:
         load_model(full, own_vehicles["xquad"])
     assert "\n" not in str(err.value)
+
+
+def test_torque_limits_at_hover_are_control_spec_2_1s_on_the_paper_vehicle(own_vehicles):
+    from quadmj.allocation import torque_limits
+
+    vh = vehicle_params(load_model())
+    t = vh.mass * vh.gravity
+    tx, ty, tz = torque_limits(vh)
+    assert tx == pytest.approx(0.2125 * t / 2, rel=1e-12) == pytest.approx(1.22, abs=0.005)
+    assert ty == pytest.approx(tx, rel=1e-12)
+    assert tz == pytest.approx(vh.kappa * t, rel=1e-12) == pytest.approx(1.50, abs=0.005)
+    # on any vehicle: the limit torque allocates inside the limits, a bit more saturates
+    for name, path in _all_vehicles(own_vehicles).items():
+        vh = vehicle_params(load_model(vehicle=path))
+        alloc = Allocator(mixing(vh), vh.force_min, vh.force_max)
+        t = vh.mass * vh.gravity
+        for j, limit in enumerate(torque_limits(vh)):
+            beyond = []
+            for sign in (1.0, -1.0):
+                tau = [0.0, 0.0, 0.0]
+                tau[j] = sign * limit * (1 - 1e-9)
+                assert not alloc(t, *tau)[2], (name, j)
+                tau[j] = sign * limit * (1 + 1e-6)
+                beyond.append(alloc(t, *tau)[2])
+            assert any(beyond), (name, j)  # binding in one direction at least
+            if name != "odd":  # symmetric vehicles: in both
+                assert all(beyond), (name, j)
