@@ -22,6 +22,9 @@ warm-up), on the scenario given (default ``scenarios/hover_yaw.yaml``, RK4 at 1 
      factor. The residual "loop minus (b)-(e)" is what the loop costs beyond its parts timed
      alone: buffering, bookkeeping, termination checks, and the parts running slower together
      than alone (shared caches);
+  i. the air (issue 21): the loop with every aerodynamic term on (the Hummingbird hovering in a
+     5 m/s Dryden wind) against the same loop with ``plant.aerodynamics=off``, alternately, in
+     process CPU time; target at most 1.15x;
   h. the headline ratios, interleaved: the bare step (a), the closed loop alone (g, loop only,
      no episode kept) and the closed loop with recording (the CLI's path after its imports: the
      ``.rrd`` streamed during the run, the metrics written, both renamed into place; the model
@@ -518,6 +521,62 @@ def interleaved(sc, model: mujoco.MjModel, alternations: int, tmp: Path) -> dict
     }
 
 
+AIR_OVERRIDES = (
+    "plant.vehicle=hummingbird",
+    "disturbances.wind=[{type: turbulence, sigma: [1.0, 1.0, 0.5], length_scale: [50, 50, 20], "
+    "airspeed: 5.0, mean_wind: [5.0, 0.0, 0.0]}]",
+)
+"""(i): the scenario on the Hummingbird, hovering in a 5 m/s Dryden wind (every air term of
+its MJCF on), against the same with ``plant.aerodynamics=off``."""
+
+
+def air_cost(scenario_path: Path, quick: bool, alternations: int) -> dict[str, Any]:
+    """(i) The closed loop with every aerodynamic term on, against the same loop with the air
+    off, alternately in this process (loop only, process CPU time): median ratio and spread.
+
+    Also the paper's scenario's loop against the bare step in the same alternations, so that
+    its ratio (the air code's cost to a vehicle without air: one ``is None`` test per step) is
+    seen beside it.
+    """
+    from quadmj.simulate import compile_models
+
+    extra = [f"duration={QUICK_DURATION_S}"] if quick else []
+    on = load_scenario(scenario_path, [*AIR_OVERRIDES, *extra])
+    off = load_scenario(scenario_path, [*AIR_OVERRIDES, *extra, "plant.aerodynamics=off"])
+    models: dict[Any, Any] = {}
+    for sc in (on, off):
+        compile_models(sc, models)
+    samples: dict[str, list[float]] = {"air_on_cpu": [], "air_off_cpu": []}
+    for k in range(1 + alternations):
+        for name, sc in (("air_on_cpu", on), ("air_off_cpu", off)):
+            gc.collect()
+            with _cpu_clock():
+                result = run(sc, progress=False, keep_episode=False, models=models)
+            steps = round(result.metrics["simulated_time_s"] / sc.timestep)
+            if k:
+                samples[name].append(result.wall_s / steps * 1e6)
+    r = [a / b for a, b in zip(samples["air_on_cpu"], samples["air_off_cpu"], strict=True)]
+    med = statistics.median(r)
+    return {
+        "alternations": alternations,
+        "scenario_overrides": list(AIR_OVERRIDES),
+        "us": {k: [round(x, 4) for x in v] for k, v in samples.items()},
+        "us_median": {k: statistics.median(v) for k, v in samples.items()},
+        "ratio": {
+            "median": med,
+            "min": min(r),
+            "max": max(r),
+            "spread_pct": 100.0 * (max(r) - min(r)) / med,
+            "per_alternation": [round(x, 4) for x in r],
+        },
+        "limit_ratio": AIR_TARGET_RATIO,
+    }
+
+
+AIR_TARGET_RATIO = 1.15
+"""Issue 21: the closed loop with every aerodynamic term on, at most 1.15 x the air off."""
+
+
 STARTUP_SNIPPET = r"""
 import json, sys, time
 t0 = time.perf_counter()
@@ -603,6 +662,7 @@ def measure_all(
             "bare_mj_forward": bare_forward(model, n_micro, reps),
         }
         inter = interleaved(sc, model, alternations or (3 if quick else 7), tmp)
+        air = air_cost(scenario_path, quick, alternations or (3 if quick else 7))
     # What the loop spends beyond the parts (b)-(e) timed on their own: row buffering,
     # termination checks, tick bookkeeping, the loop itself, and the parts running slower in the
     # loop than alone (caches shared with MuJoCo and with each other).
@@ -634,6 +694,7 @@ def measure_all(
         "parts": parts,
         "info": info,
         "interleaved": inter,
+        "air": air,
         "startup": startup(scenario_path, 1 if quick else 3),
         "target": {
             "closed_loop_with_recording_ratio_wall": inter["recording_wall"]["median"],
@@ -740,6 +801,14 @@ def report(res: dict[str, Any]) -> str:
         line(
             "    closed loop with recording / bare, CPU", h["recording_cpu"], "rec_cpu", "bare_cpu"
         )
+    )
+    a = res["air"]
+    ar = a["ratio"]
+    lines.append(
+        f"(i) air, {a['alternations']} alternations (Hummingbird in a 5 m/s Dryden wind): loop "
+        f"with every aerodynamic term / air off, CPU = {ar['median']:.3f} (median; min "
+        f"{ar['min']:.3f}, max {ar['max']:.3f}); {a['us_median']['air_on_cpu']:.2f} / "
+        f"{a['us_median']['air_off_cpu']:.2f} us/step (target <= {a['limit_ratio']:g} x)"
     )
     tgt = res["target"]
     lines.append(

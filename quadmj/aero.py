@@ -38,7 +38,7 @@ once per physics step, and for four rotors ``math`` is several times cheaper tha
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from quadmj.types import Quat, Vec3
@@ -280,3 +280,124 @@ class AeroOverrides:
             if value is not None:
                 out[name] = list(value) if isinstance(value, tuple) else value
         return out
+
+
+WrenchFn = Callable[..., tuple[float, ...]]
+
+
+def wrench_function(p: AeroParams, rotor_positions: Sequence[Vec3]) -> WrenchFn:
+    """:func:`body_wrench` specialised to one vehicle, for the plant's per-step call.
+
+    The same arithmetic as :func:`body_wrench` (tested to agree to rounding), written for the
+    hot path: flat float arguments and result, the four rotors unrolled with their hubs bound as
+    constants, the terms whose coefficient is zero skipped, the ground effect inlined.
+
+    Returns:
+      ``f(w, x, y, z, pz, vx, vy, vz, p, q, r, wx, wy, wz, s1, s2, s3, s4, t1, t2, t3, t4)``
+      (attitude quaternion, CoM height, velocity (W), body rates, wind (W), rotor speeds, vacuum
+      thrusts) -> ``(fx, fy, fz, mx, my, mz, vax, vay, vaz)``: force and moment (B), airspeed (B).
+    """
+    if len(rotor_positions) != 4:
+        raise ValueError("wrench_function is written for four rotors")
+    (r1x, r1y, r1z), (r2x, r2y, r2z), (r3x, r3y, r3z), (r4x, r4y, r4z) = (
+        tuple(float(c) for c in r) for r in rotor_positions
+    )
+    k_d, k_z, k_h, k_f = p.rotor_drag, p.induced_inflow, p.translational_lift, p.flapping
+    cdx, cdy, cdz = p.frame_drag
+    frame = bool(cdx or cdy or cdz)
+    radius = p.rotor_radius
+    z_min = GROUND_EFFECT_MIN_HEIGHT * radius
+    a_ge = radius / 4.0
+    sqrt = math.sqrt
+
+    def f(
+        w: float, x: float, y: float, z: float, pz: float,
+        vx: float, vy: float, vz: float, p_: float, q: float, r: float,
+        wx: float, wy: float, wz: float,
+        s1: float, s2: float, s3: float, s4: float,
+        t1: float, t2: float, t3: float, t4: float,
+    ) -> tuple[float, ...]:  # fmt: skip
+        ax, ay, az = vx - wx, vy - wy, vz - wz
+        r20 = 2.0 * (x * z - w * y)
+        r21 = 2.0 * (y * z + w * x)
+        r22 = 1.0 - 2.0 * (x * x + y * y)
+        vax = (1.0 - 2.0 * (y * y + z * z)) * ax + 2.0 * (x * y + w * z) * ay + r20 * az
+        vay = 2.0 * (x * y - w * z) * ax + (1.0 - 2.0 * (x * x + z * z)) * ay + r21 * az
+        vaz = 2.0 * (x * z + w * y) * ax + 2.0 * (y * z - w * x) * ay + r22 * az
+        fx = fy = fz = mx = my = mz = 0.0
+        # rotor 1: u = v_a + Omega x r, H = -s diag(k_d, k_d, k_z) u, lift, ground effect
+        ux = vax + q * r1z - r * r1y
+        uy = vay + r * r1x - p_ * r1z
+        uz = vaz + p_ * r1y - q * r1x
+        gx = -s1 * k_d * ux
+        gy = -s1 * k_d * uy
+        gz = k_h * (ux * ux + uy * uy) - s1 * k_z * uz
+        if radius:
+            h = pz + r20 * r1x + r21 * r1y + r22 * r1z
+            a = a_ge / (h if h > z_min else z_min)
+            gz += (1.0 / (1.0 - a * a) - 1.0) * t1
+        fx += gx
+        fy += gy
+        fz += gz
+        mx += r1y * gz - r1z * gy - k_f * s1 * uy
+        my += r1z * gx - r1x * gz + k_f * s1 * ux
+        mz += r1x * gy - r1y * gx
+        # rotor 2: u = v_a + Omega x r, H = -s diag(k_d, k_d, k_z) u, lift, ground effect
+        ux = vax + q * r2z - r * r2y
+        uy = vay + r * r2x - p_ * r2z
+        uz = vaz + p_ * r2y - q * r2x
+        gx = -s2 * k_d * ux
+        gy = -s2 * k_d * uy
+        gz = k_h * (ux * ux + uy * uy) - s2 * k_z * uz
+        if radius:
+            h = pz + r20 * r2x + r21 * r2y + r22 * r2z
+            a = a_ge / (h if h > z_min else z_min)
+            gz += (1.0 / (1.0 - a * a) - 1.0) * t2
+        fx += gx
+        fy += gy
+        fz += gz
+        mx += r2y * gz - r2z * gy - k_f * s2 * uy
+        my += r2z * gx - r2x * gz + k_f * s2 * ux
+        mz += r2x * gy - r2y * gx
+        # rotor 3: u = v_a + Omega x r, H = -s diag(k_d, k_d, k_z) u, lift, ground effect
+        ux = vax + q * r3z - r * r3y
+        uy = vay + r * r3x - p_ * r3z
+        uz = vaz + p_ * r3y - q * r3x
+        gx = -s3 * k_d * ux
+        gy = -s3 * k_d * uy
+        gz = k_h * (ux * ux + uy * uy) - s3 * k_z * uz
+        if radius:
+            h = pz + r20 * r3x + r21 * r3y + r22 * r3z
+            a = a_ge / (h if h > z_min else z_min)
+            gz += (1.0 / (1.0 - a * a) - 1.0) * t3
+        fx += gx
+        fy += gy
+        fz += gz
+        mx += r3y * gz - r3z * gy - k_f * s3 * uy
+        my += r3z * gx - r3x * gz + k_f * s3 * ux
+        mz += r3x * gy - r3y * gx
+        # rotor 4: u = v_a + Omega x r, H = -s diag(k_d, k_d, k_z) u, lift, ground effect
+        ux = vax + q * r4z - r * r4y
+        uy = vay + r * r4x - p_ * r4z
+        uz = vaz + p_ * r4y - q * r4x
+        gx = -s4 * k_d * ux
+        gy = -s4 * k_d * uy
+        gz = k_h * (ux * ux + uy * uy) - s4 * k_z * uz
+        if radius:
+            h = pz + r20 * r4x + r21 * r4y + r22 * r4z
+            a = a_ge / (h if h > z_min else z_min)
+            gz += (1.0 / (1.0 - a * a) - 1.0) * t4
+        fx += gx
+        fy += gy
+        fz += gz
+        mx += r4y * gz - r4z * gy - k_f * s4 * uy
+        my += r4z * gx - r4x * gz + k_f * s4 * ux
+        mz += r4x * gy - r4y * gx
+        if frame:
+            n = sqrt(vax * vax + vay * vay + vaz * vaz)
+            fx -= n * cdx * vax
+            fy -= n * cdy * vay
+            fz -= n * cdz * vaz
+        return (fx, fy, fz, mx, my, mz, vax, vay, vaz)
+
+    return f

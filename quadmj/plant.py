@@ -663,8 +663,8 @@ class Plant:
         self.forces: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         # The air (quadmj.aero): None for a vehicle without aerodynamic numerics (the paper's),
         # whose plant is then the vacuum one, bit for bit.
-        self.air = aero_params(model)
-        if self.air is not None and not self._flat:
+        self._air = aero_params(model)
+        if self._air is not None and not self._flat:
             raise ModelError(
                 "the air model (quadmj.aero) assumes rotor axes along the body z axis; this "
                 "vehicle's are tilted: use plant.aerodynamics: off"
@@ -673,9 +673,7 @@ class Plant:
         self._vel_mv = memoryview(d.qvel[v : v + 3]).cast("B").cast("d")
         self._qfrc_lin_mv = memoryview(d.qfrc_applied[v : v + 3]).cast("B").cast("d")
         self._zero3 = (0.0, 0.0, 0.0)
-        self.aero_force: tuple[float, float, float] = self._zero3
-        self.aero_torque: tuple[float, float, float] = self._zero3
-        self.airspeed: tuple[float, float, float] = self._zero3
+        self.air = self._air  # the per-step wrench function (see the setter)
         self.wind: tuple[float, float, float] = self._zero3
         """The air's velocity (W) [m/s] held over the next step (see :meth:`set_air`)."""
         self.air_row: tuple[float, ...] = ()
@@ -798,8 +796,8 @@ class Plant:
         g3[1] = ty
         g3[2] = tz
         self.gyro_torque = (tx, ty, tz)
-        if self.air is not None:  # the air of this state and these rotor speeds
-            self.set_air(self.wind)
+        if self._wrench is not None:  # the air of this state and these rotor speeds
+            self._air_step(self.wind, w1, w2, w3, w4, f1, f2, f3, f4)
 
     def set_air(self, wind: Sequence[float]) -> None:
         """Applies the aerodynamic wrench (quadmj.aero) of the current state, held over the next
@@ -811,34 +809,50 @@ class Plant:
         added to the gyroscopic torque in its angular entries (both free-joint dof blocks act
         at the CoM, the body origin), so the disturbance's ``xfrc_applied`` stays its own. The
         accelerometer sees the force as MuJoCo computes it from the accelerations. Sets
-        :attr:`aero_force`, :attr:`aero_torque` (B) and :attr:`airspeed` (B).
+        :attr:`air_row` (airspeed (B), wind (W), force and moment (B): see :attr:`aero_force`,
+        :attr:`aero_torque`, :attr:`airspeed`).
         """
-        p = self.air
-        if p is None:
+        self.wind = (float(wind[0]), float(wind[1]), float(wind[2]))
+        if self._wrench is None:
             return
-        q = self._qpos_mv
-        quat = (q[3], q[4], q[5], q[6])
-        om = self._omega_mv
         ik = self._inv_k
         sqrt = math.sqrt
-        fs = self.forces
-        speeds = [sqrt((0.0 if f < 0.0 else f) * ik) for f in fs]
-        wx, wy, wz = wind
-        vel = self._vel_mv
-        force, torque, v_a = aero.body_wrench(
-            p,
-            self._positions,
-            quat,  # type: ignore[arg-type]
-            (q[0], q[1], q[2]),
-            (vel[0], vel[1], vel[2]),
-            (om[0], om[1], om[2]),
-            (wx, wy, wz),
-            speeds,
-            fs,
+        f1, f2, f3, f4 = self.forces
+        self._air_step(
+            self.wind,
+            sqrt((0.0 if f1 < 0.0 else f1) * ik),
+            sqrt((0.0 if f2 < 0.0 else f2) * ik),
+            sqrt((0.0 if f3 < 0.0 else f3) * ik),
+            sqrt((0.0 if f4 < 0.0 else f4) * ik),
+            f1,
+            f2,
+            f3,
+            f4,
         )
-        w, x, y, z = quat
-        fx, fy, fz = force
-        lin = self._qfrc_lin_mv
+
+    def _air_step(
+        self,
+        wind: tuple[float, float, float],
+        w1: float,
+        w2: float,
+        w3: float,
+        w4: float,
+        f1: float,
+        f2: float,
+        f3: float,
+        f4: float,
+    ) -> None:
+        """set_air with the rotor speeds and thrusts known (set_controls has them)."""
+        q = self._qpos_mv
+        w, x, y, z = q[3], q[4], q[5], q[6]
+        om = self._omega_mv
+        vel = self._vel_mv
+        wx, wy, wz = wind
+        fx, fy, fz, mx, my, mz, vax, vay, vaz = self._wrench(  # type: ignore[misc]
+            w, x, y, z, q[2], vel[0], vel[1], vel[2], om[0], om[1], om[2], wx, wy, wz,
+            w1, w2, w3, w4, f1, f2, f3, f4,
+        )  # fmt: skip
+        lin = self._qfrc_lin_mv  # R F_B
         lin[0] = (
             (1.0 - 2.0 * (y * y + z * z)) * fx
             + 2.0 * (x * y - w * z) * fy
@@ -856,14 +870,40 @@ class Plant:
         )
         g3 = self._qfrc_rot_mv
         gx, gy, gz = self.gyro_torque
-        g3[0] = gx + torque[0]
-        g3[1] = gy + torque[1]
-        g3[2] = gz + torque[2]
-        self.aero_force = force
-        self.aero_torque = torque
-        self.airspeed = v_a
-        self.wind = (wx, wy, wz)
-        self.air_row = (*v_a, wx, wy, wz, *force, *torque)
+        g3[0] = gx + mx
+        g3[1] = gy + my
+        g3[2] = gz + mz
+        self.air_row = (vax, vay, vaz, wx, wy, wz, fx, fy, fz, mx, my, mz)
+
+    @property
+    def air(self) -> aero.AeroParams | None:
+        """The air model's coefficients (quadmj.aero), None without one (the vacuum plant).
+        Assigning None switches the air off for the following steps (e.g. a vacuum check)."""
+        return self._air
+
+    @air.setter
+    def air(self, params: aero.AeroParams | None) -> None:
+        self._air = params
+        self._wrench = None if params is None else aero.wrench_function(params, self._positions)
+        self.air_row = ()
+
+    @property
+    def airspeed(self) -> tuple[float, float, float]:
+        """v_a = R^T (v - wind) (B) [m/s] of the last :meth:`set_air` (zeros without air)."""
+        r = self.air_row
+        return (r[0], r[1], r[2]) if r else self._zero3
+
+    @property
+    def aero_force(self) -> tuple[float, float, float]:
+        """The aerodynamic force (B) [N] held over the next step (zeros without air)."""
+        r = self.air_row
+        return (r[6], r[7], r[8]) if r else self._zero3
+
+    @property
+    def aero_torque(self) -> tuple[float, float, float]:
+        """The aerodynamic moment about the CoM (B) [N m] held over the next step."""
+        r = self.air_row
+        return (r[9], r[10], r[11]) if r else self._zero3
 
     def set_disturbance(self, force: Sequence[float], torque: Sequence[float]) -> None:
         """External wrench on the vehicle's CoM, world frame [N], [N m], held over the next step."""

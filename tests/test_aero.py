@@ -416,3 +416,20 @@ def test_cli_bad_aerodynamics_exits_2_in_one_line(tmp_path):
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "plant.aerodynamics.frame_drag" in lines[0]
+
+
+def test_the_plants_specialised_wrench_is_body_wrench():
+    rng = np.random.default_rng(7)
+    p = aero.AeroParams(1.2e-4, 2.3e-4, 3.4e-3, 2e-6, (5e-3, 6e-3, 1e-2), 0.1)
+    hubs = ((0.17, 0.01, -0.02), (-0.01, 0.17, 0.0), (-0.17, 0.0, 0.01), (0.0, -0.16, 0.0))
+    fast = aero.wrench_function(p, hubs)
+    for _ in range(50):
+        q = rng.normal(size=4)
+        q = tuple(q / np.linalg.norm(q))
+        pos = (0.0, 0.0, float(rng.uniform(-0.1, 0.6)))  # through the cap and the floor
+        v, om, wind = (tuple(rng.normal(scale=3.0, size=3)) for _ in range(3))
+        speeds = tuple(rng.uniform(0, 800, size=4))
+        thrusts = tuple(HB.k * s * s for s in speeds)
+        f, m, v_a = aero.body_wrench(p, hubs, q, pos, v, om, wind, speeds, thrusts)
+        got = fast(*q, pos[2], *v, *om, *wind, *speeds, *thrusts)
+        np.testing.assert_allclose(got, (*f, *m, *v_a), rtol=1e-12, atol=1e-15)
