@@ -280,7 +280,7 @@ class QuadrotorTask(base.Task):
 
     def physics_step(self) -> bool:
         """One iteration of the CLI run loop; False when the episode is over."""
-        if self.termination.early or self.step_index >= self.n_steps:
+        if self.termination is not Termination.COMPLETED or self.step_index >= self.n_steps:
             return False
         sc = self.scenario
         plant = self.plant
@@ -306,9 +306,11 @@ class QuadrotorTask(base.Task):
             self._warning_count() > warnings_before,
         )
         if stop is not None:
+            if stop is Termination.GROUND_CONTACT and term.touchdown:
+                stop = Termination.TOUCHED_DOWN  # a landing: the episode's end, not a crash
             self.termination = stop
         self._arrive()
-        return not self.termination.early and self.step_index < self.n_steps
+        return self.termination is Termination.COMPLETED and self.step_index < self.n_steps
 
     def _current(self) -> tuple[Measurement, Reference]:
         """The measurement and reference of the current step (set by ``reset``)."""
@@ -375,6 +377,8 @@ class QuadrotorTask(base.Task):
         # check runs first and would report a crash on the last step as a time limit.
         if self.termination.early:
             return 0.0
+        if self.termination is Termination.TOUCHED_DOWN:  # landed: the episode's end
+            return 1.0
         if self.step_index >= self.n_steps:
             return 1.0
         return None

@@ -242,11 +242,15 @@ class TerminationConfig:
       fly_away_m: stop when the position error norm exceeds this [m].
       ground_z: stop when the true CoM height drops below this [m]; None disables the check.
       check_barrier: stop when the controller reports a crossed barrier.
+      touchdown: reaching the floor (``ground_z`` or a floor contact) is the scenario's end, a
+        landing (``touched_down``, a pass), not the ``ground_contact`` failure. Left out of
+        :meth:`Scenario.to_dict` when False.
     """
 
     fly_away_m: float = 5.0
     ground_z: float | None = 0.05
     check_barrier: bool = True
+    touchdown: bool = False
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -317,6 +321,8 @@ class Scenario:
                 out[f.name] = {**_thaw(value), "origin": list(self.reference_origin)}
             else:
                 out[f.name] = _thaw(value)
+        if not self.termination.touchdown:  # as before the key existed
+            del out["termination"]["touchdown"]
         air = self.plant.aerodynamics
         if air is None:  # as before the key existed (every earlier result's scenario)
             del out["plant"]["aerodynamics"]
@@ -995,6 +1001,7 @@ def _termination(section: dict[str, Any]) -> TerminationConfig:
         check_barrier=_boolean(
             _get(section, TerminationConfig, "check_barrier"), "termination.check_barrier"
         ),
+        touchdown=_boolean(_get(section, TerminationConfig, "touchdown"), "termination.touchdown"),
     )
 
 

@@ -79,10 +79,11 @@ class Termination(enum.Enum):
     FLY_AWAY = "fly_away"
     GROUND_CONTACT = "ground_contact"
     BARRIER_CROSSED = "barrier_crossed"
+    TOUCHED_DOWN = "touched_down"  # the floor, with termination.touchdown: a landing, a normal end
 
     @property
     def early(self) -> bool:
-        return self is not Termination.COMPLETED
+        return self is not Termination.COMPLETED and self is not Termination.TOUCHED_DOWN
 
 
 _MESSAGES = {
@@ -91,6 +92,7 @@ _MESSAGES = {
     Termination.FLY_AWAY: "position error exceeded the fly-away bound",
     Termination.GROUND_CONTACT: "the vehicle touched the ground",
     Termination.BARRIER_CROSSED: "an attitude error crossed the controller's barrier",
+    Termination.TOUCHED_DOWN: "touched down (termination.touchdown: the scenario's end)",
 }
 
 
@@ -647,6 +649,7 @@ def _loop(
     fly = sc.termination.fly_away_m
     fly2 = fly * fly
     ground = sc.termination.ground_z
+    touchdown = sc.termination.touchdown
     check_barrier = sc.termination.check_barrier and ctrl.has_barrier
     dist_zero = dist.is_zero
     # wind without an air model does nothing (the result warns: _episode_meta)
@@ -744,6 +747,8 @@ def _loop(
                     ):
                         stop = state_termination(plant, pos, rp, fly2, ground, bool(warned))
                         if stop is not None:
+                            if stop is Termination.GROUND_CONTACT and touchdown:
+                                stop = Termination.TOUCHED_DOWN
                             reason = stop
                             break
                     if bar is not None and i % 2000 == 0:
@@ -779,7 +784,7 @@ def _finish(setup: Setup, out: _Sinks, end: _End, startup_s: float) -> Result:
     checks = evaluate_thresholds(metrics, sc.thresholds)
     violations = [c for c in checks if not c["passed"]]
     msg = _MESSAGES[end.reason]
-    if end.reason.early:
+    if end.reason.early or end.reason is Termination.TOUCHED_DOWN:
         msg = f"{msg} at t = {sim_time:.3f} s"
     if end.warned:
         msg = f"{msg} (MuJoCo: {end.warned[0].strip()})"

@@ -433,3 +433,28 @@ def test_the_plants_specialised_wrench_is_body_wrench():
         f, m, v_a = aero.body_wrench(p, hubs, q, pos, v, om, wind, speeds, thrusts)
         got = fast(*q, pos[2], *v, *om, *wind, *speeds, *thrusts)
         np.testing.assert_allclose(got, (*f, *m, *v_a), rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("touchdown", [True, False])
+def test_touching_down_is_the_end_with_termination_touchdown(touchdown):
+    from quadmj.simulate import Termination, run
+
+    doc = {
+        "duration": 6.0,
+        "plant": {"vehicle": "hummingbird"},
+        "initial": {"position": [0.0, 0.0, 0.3]},
+        "reference": {
+            "type": "min_jerk_step",
+            "params": {"end": [0.0, 0.0, -0.4], "duration": 3.0},
+        },
+        "controller": {"name": "hierarchical_blf"},
+        "termination": {"touchdown": touchdown},
+    }
+    sc = _scenario(doc)
+    res = run(sc, keep_episode=False)
+    want = Termination.TOUCHED_DOWN if touchdown else Termination.GROUND_CONTACT
+    assert res.termination is want
+    assert res.passed is touchdown
+    assert res.metrics["simulated_time_s"] < 3.0
+    assert ("touchdown" in sc.to_dict()["termination"]) is touchdown
+    assert _scenario(sc.to_dict()) == sc
