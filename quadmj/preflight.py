@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from quadmj.errors import ConfigError
+from quadmj.resources import default_vehicle
 from quadmj.rows import row_width
 
 __all__ = [
@@ -277,7 +278,11 @@ def estimate(scenario) -> Estimate:
     record_rate = getattr(scenario, "record_rate", None)
     rows = steps if not record_rate else min(steps, round(scenario.duration * record_rate) + 1)
     cls = registry.get(scenario.controller.name)
-    width = row_width(cls.signal_sizes)
+    # the air columns (quadmj.rows.AIR_LAYOUT) unless the plant surely has no air model: the
+    # paper's vehicle (no aerodynamic numerics) or plant.aerodynamics: off (an upper estimate)
+    air = scenario.plant.aerodynamics
+    no_air = (air is not None and air.off) or scenario.plant.vehicle == default_vehicle()
+    width = row_width(cls.signal_sizes, air=not no_air)
     memory = int(steps * 8 * width * MEMORY_FACTOR)
     disk = int(rows * 8 * width * RRD_FACTOR) + RRD_FIXED_BYTES
     return Estimate(rows=rows, memory_bytes=memory, disk_bytes=disk)
