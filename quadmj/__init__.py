@@ -1,12 +1,11 @@
-"""quadmj: a MuJoCo quadrotor benchmark for velocity-free tracking control."""
+"""quadmj: a MuJoCo quadrotor benchmark for velocity-free tracking control.
+
+Importing quadmj (or quadmj.gym) changes no environment variable and loads no OpenGL library:
+``MUJOCO_GL`` is the user's to set (docs/rl.md). quadmj itself never renders in the caller's
+process; the learning environments' ``render()`` runs in a helper process (quadmj.render).
+"""
 
 from __future__ import annotations
-
-import os
-
-# dm_control reads MUJOCO_GL when it is first imported and otherwise warns about a missing display.
-# quadmj never opens a window, so default to a headless backend unless the user chose one.
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.1.0"
 

@@ -63,38 +63,54 @@ Example::
 
 from __future__ import annotations
 
-import dataclasses
-import os
+import warnings
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("MUJOCO_GL", "disable")  # dm_control warns about GLFW without a display
-
 import mujoco as _mujoco
 import numpy as np
-from dm_control import mujoco as dm_mujoco
-from dm_control.mujoco import wrapper
-from dm_control.rl import control
-from dm_control.suite import base
-from dm_env import specs
 
-from quadmj.controllers import registry
 from quadmj.plant import mujoco_warnings
-from quadmj.resources import resolve_scenario_target
-from quadmj.rotations import euler_from_quat, wrap_angle
-from quadmj.scenario import Scenario, load_scenario
-from quadmj.simulate import Setup, Termination, build, episode_streams, state_termination
-from quadmj.trajectories import build_trajectory
-from quadmj.types import Measurement, Oracle, Reference
-
-# MuJoCo warnings raised when it finds a non-finite or huge state and resets it to qpos0.
-_DIVERGENCE_WARNINGS = (
-    _mujoco.mjtWarning.mjWARN_BADQPOS,
-    _mujoco.mjtWarning.mjWARN_BADQVEL,
-    _mujoco.mjtWarning.mjWARN_BADQACC,
+from quadmj.scenario import Scenario
+from quadmj.simulate import Setup, build
+from quadmj.task import (
+    MAX_WARNINGS,
+    MEASUREMENT_KEYS,
+    REFERENCE_KEYS,
+    SIZES,
+    YAW_WEIGHT,
+    ScenarioTask,
+    observation_layout,
+    resolve_scenario,
+    scenario_controller,
 )
+from quadmj.types import Measurement
+
+
+def _quiet_glfw() -> None:
+    """Ignores the ``glfw`` package's warnings (inside a ``warnings.catch_warnings()`` block)."""
+    try:
+        from glfw import GLFWError
+    except Exception:  # glfw missing or unloadable: dm_control then skips that backend
+        return
+    warnings.filterwarnings("ignore", category=GLFWError)
+
+
+# dm_control picks its OpenGL backend once, when first imported: from MUJOCO_GL if set, else it
+# calls glfw.init(), which on a machine without a display makes the glfw package warn "The DISPLAY
+# environment variable is missing" (a GLFWError warning). quadmj never renders through dm_control,
+# so that warning is filtered out during this import only; MUJOCO_GL is neither read nor set here
+# (a user's setting keeps its effect) and no OpenGL library is loaded (GLFW loads one only when it
+# creates a window). Importing quadmj.env is thus the only way quadmj imports dm_control.
+with warnings.catch_warnings():
+    _quiet_glfw()
+    from dm_control import mujoco as dm_mujoco
+    from dm_control.mujoco import wrapper
+    from dm_control.rl import control
+    from dm_control.suite import base
+    from dm_env import specs
 
 __all__ = [
     "FLAT_KEY",
@@ -109,32 +125,10 @@ __all__ = [
     "observation_layout",
 ]
 
-MEASUREMENT_KEYS: tuple[str, ...] = Measurement._fields
-"""Observation keys: the :class:`~quadmj.types.Measurement` fields, in order."""
-
-REFERENCE_KEYS: tuple[str, ...] = tuple(f"reference_{f}" for f in Reference._fields)
-"""Extra observation keys with ``reference_observation=True``."""
-
-YAW_WEIGHT = 0.1
-"""Weight of the squared yaw error in the reward [m^2/rad^2]."""
-
-_SIZES = {"t": (), "position": (3,), "specific_force": (3,), "angular_rate": (3,)}
-_REF_SCALARS = ("yaw", "yaw_rate")
+_SIZES = SIZES  # the old private name
 
 FLAT_KEY: str = control.FLAT_OBSERVATION_KEY
 """The one key of a flat observation (``flat_observation=True``)."""
-
-MAX_WARNINGS = 100
-"""MuJoCo warning messages kept per episode in ``env.task.mujoco_warnings`` (the first ones)."""
-
-
-def observation_layout(reference_observation: bool = False) -> OrderedDict[str, tuple[int, ...]]:
-    """Observation key -> shape, in the order of the observation (and of its flat vector)."""
-    out: OrderedDict[str, tuple[int, ...]] = OrderedDict((k, _SIZES[k]) for k in MEASUREMENT_KEYS)
-    if reference_observation:
-        for f, k in zip(Reference._fields, REFERENCE_KEYS, strict=True):
-            out[k] = () if f in _REF_SCALARS else (3,)
-    return out
 
 
 class QuadrotorPhysics(dm_mujoco.Physics):
@@ -181,8 +175,12 @@ class QuadrotorPhysics(dm_mujoco.Physics):
         self._keep(caught)
 
 
-class QuadrotorTask(base.Task):
+class QuadrotorTask(ScenarioTask, base.Task):
     """The quadmj scenario as a ``dm_control`` task (see the module docstring for the API).
+
+    The dynamics, observation, reward and termination are :class:`quadmj.task.ScenarioTask`'s
+    (the one implementation, shared with :mod:`quadmj.gym`); this class adds dm_control's task
+    interface and the specs.
 
     Attributes:
       scenario: the resolved scenario.
@@ -203,138 +201,19 @@ class QuadrotorTask(base.Task):
         reference_observation: bool = False,
         flat_observation: bool = False,
     ):
-        super().__init__(random=scenario.seed)
-        self.scenario = scenario
-        self.setup = setup
-        self.plant = setup.plant
-        self.reference_observation = bool(reference_observation)
+        ScenarioTask.__init__(self, scenario, setup, reference_observation)
+        base.Task.__init__(self, random=scenario.seed)
         self.flat_observation = bool(flat_observation)
-        self.seed = scenario.seed
-        self.mujoco_warnings: list[str] = []
-        self._layout = observation_layout(self.reference_observation)
-        self.n_steps = round(scenario.duration / scenario.timestep)
-        self.termination = Termination.COMPLETED
-        self.step_index = 0
-        self._lookahead = build_trajectory(dict(scenario.reference), scenario.reference_origin)
-        self._traj = setup.trajectory
-        self._dist = setup.disturbances
-        self._sens = setup.sensors
-        self._meas: Measurement | None = None
-        self._ref: Reference | None = None
-        self._cmd: tuple[float, float, float, float] = (0.0,) * 4  # type: ignore[assignment]
-        self._fresh = True  # setup.sensors/disturbances are unused: the first episode uses them
-        lo, hi = self.plant.model.actuator_ctrlrange[:4].T
         self._action_spec = specs.BoundedArray(
-            (4,), np.float64, lo.copy(), hi.copy(), name="rotor_thrust"
+            (4,), np.float64, self.thrust_low.copy(), self.thrust_high.copy(), name="rotor_thrust"
         )
-
-    # -- episode -------------------------------------------------------------------------------
-
-    def reseed(self, seed: int | None) -> None:
-        """Draws the sensor noise and the disturbances of the following episodes from ``seed``.
-
-        Takes effect at the next ``reset()``; every reset replays the same seed until the next
-        call. ``None`` goes back to ``scenario.seed``. The streams are exactly those of a CLI run
-        of the scenario with ``--set seed=<seed>``.
-        """
-        seed = self.scenario.seed if seed is None else int(seed)
-        if seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed}")
-        if seed != self.seed:
-            self.seed = seed
-            self._fresh = False  # setup's streams were drawn from the old seed
-
-    def _fresh_streams(self) -> None:
-        """New reference, disturbances and sensor layer from :attr:`seed`."""
-        sc = self.scenario
-        if self.seed != sc.seed:
-            sc = dataclasses.replace(sc, seed=self.seed)
-        self._traj, self._dist, self._sens = episode_streams(sc, self.plant)
 
     def initialize_episode(self, physics: QuadrotorPhysics) -> None:
-        if not self._fresh:
-            self._fresh_streams()
-        self._fresh = False
-        self.mujoco_warnings.clear()
-        init = self.scenario.initial
-        self.plant.reset(
-            init.position, self.setup.initial_quaternion, init.velocity, init.angular_velocity
-        )
-        self._cmd = (0.0, 0.0, 0.0, 0.0)
-        self.step_index = 0
-        self.termination = Termination.COMPLETED
-        self._arrive()
-        super().initialize_episode(physics)
-
-    def _arrive(self) -> None:
-        """Reference and measurement of the state at the current step (once per state)."""
-        i = self.step_index
-        t = i * self.scenario.timestep
-        self._ref = self._traj.sample(t)
-        self._meas = self._sens.measure(i, t, self.plant.data.sensordata)
+        self.begin_episode()
+        base.Task.initialize_episode(self, physics)
 
     def before_step(self, action, physics: QuadrotorPhysics) -> None:
-        action = getattr(action, "continuous_actions", action)
-        a = np.asarray(action, dtype=float).reshape(4)
-        self._cmd = tuple(a.tolist())  # type: ignore[assignment]
-
-    def physics_step(self) -> bool:
-        """One iteration of the CLI run loop; False when the episode is over."""
-        if self.termination.early or self.step_index >= self.n_steps:
-            return False
-        sc = self.scenario
-        plant = self.plant
-        d = plant.data
-        t = self.step_index * sc.timestep
-        dist = self._dist
-        wrench = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) if dist.is_zero else dist.sample(t)
-        plant.set_controls(self._cmd)
-        plant.set_disturbance(*wrench)
-        warnings_before = self._warning_count()
-        plant.step()
-        self.step_index += 1
-        qa = plant.qpos_adr
-        term = sc.termination
-        stop = state_termination(
-            plant,
-            d.qpos[qa : qa + 3].tolist(),
-            self._current()[1].position,  # the reference of the step just taken, as in the CLI loop
-            term.fly_away_m**2,
-            term.ground_z,
-            self._warning_count() > warnings_before,
-        )
-        if stop is not None:
-            self.termination = stop
-        self._arrive()
-        return not self.termination.early and self.step_index < self.n_steps
-
-    def _current(self) -> tuple[Measurement, Reference]:
-        """The measurement and reference of the current step (set by ``reset``)."""
-        if self._meas is None or self._ref is None:
-            raise RuntimeError("the environment has not been reset yet")
-        return self._meas, self._ref
-
-    def _warning_count(self) -> int:
-        """MuJoCo's counters of the warnings that mean a diverged (and reset) state."""
-        w = self.plant.data.warning
-        return sum(w[k].number for k in _DIVERGENCE_WARNINGS)
-
-    # -- interface -----------------------------------------------------------------------------
-
-    def reference(self, t: float | None = None) -> Reference:
-        """The reference at the current step (``t=None``), or at any time ``t`` [s].
-
-        An explicit ``t`` is evaluated on a separate copy of the trajectory, so looking ahead never
-        changes the episode (the ``heading`` yaw law keeps state).
-        """
-        if t is None:
-            return self._current()[1]
-        return self._lookahead.sample(float(t))
-
-    @property
-    def measurement(self) -> Measurement:
-        """The measurement of the current step (what the observation holds)."""
-        return self._current()[0]
+        self.set_command(getattr(action, "continuous_actions", action))
 
     def action_spec(self, physics) -> specs.BoundedArray:
         return self._action_spec
@@ -342,49 +221,29 @@ class QuadrotorTask(base.Task):
     def observation_spec(self, physics) -> OrderedDict[str, specs.Array]:
         # dm_control flattens the observation but not a spec the task defines: do it here.
         if self.flat_observation:
-            n = sum(int(np.prod(shape)) for shape in self._layout.values())
+            n = self.observation_size
             return OrderedDict([(FLAT_KEY, specs.Array((n,), np.float64, name=FLAT_KEY))])
         return OrderedDict(
-            (k, specs.Array(shape, np.float64, name=k)) for k, shape in self._layout.items()
+            (k, specs.Array(shape, np.float64, name=k)) for k, shape in self.layout.items()
         )
 
     def get_observation(self, physics) -> OrderedDict[str, np.ndarray]:
-        # An OrderedDict: dm_control's flattening keeps its order (a dict would be sorted).
-        m, ref = self._current()
-        obs = OrderedDict(
-            (k, np.asarray(v, dtype=np.float64)) for k, v in zip(MEASUREMENT_KEYS, m, strict=True)
-        )
-        if self.reference_observation:
-            for k, v in zip(REFERENCE_KEYS, ref, strict=True):
-                obs[k] = np.asarray(v, dtype=np.float64)
-        return obs
+        return self.observation_dict()
 
     def get_reward(self, physics) -> float:
-        d = self.plant.data
-        qa = self.plant.qpos_adr
-        ref = self._current()[1]
-        p = d.qpos[qa : qa + 3]
-        e2 = sum((float(p[k]) - ref.position[k]) ** 2 for k in range(3))
-        yaw = euler_from_quat(d.qpos[qa + 3 : qa + 7].tolist())[2]
-        return -(e2 + YAW_WEIGHT * wrap_angle(yaw - ref.yaw) ** 2)
+        return self.reward()
 
     def get_termination(self, physics) -> float | None:
         # The only end-of-episode test: make_env gives dm_control no time limit, because its own
         # check runs first and would report a crash on the last step as a time limit.
-        if self.termination.early:
+        if self.terminated:
             return 0.0
-        if self.step_index >= self.n_steps:
+        if self.truncated:
             return 1.0
         return None
 
 
-def _resolve(scenario_or_path: Scenario | str | Path, overrides: Sequence[str]) -> Scenario:
-    if isinstance(scenario_or_path, Scenario):
-        if overrides:
-            raise ValueError("overrides apply to a scenario file; pass a path, or none")
-        return scenario_or_path
-    # a path, else the name of a bundled scenario (quadmj.resources.resolve_scenario_target)
-    return load_scenario(resolve_scenario_target(scenario_or_path), overrides)
+_resolve = resolve_scenario  # the old private name
 
 
 def make_env(
@@ -452,43 +311,18 @@ def controller_policy(
       InitialStateError: (when called on a ``FIRST`` step) the controller refuses the start.
     """
     task: QuadrotorTask = env.task
-    sc = task.scenario if scenario is None else _resolve(scenario, ())
-    cls = registry.get(sc.controller.name)
-    gains = cls.validate_gains(dict(sc.controller.gains))
-    told = task.plant.vehicle if sc.plant.controller_model == "actual" else task.setup.nominal
-    oracle_on = bool(sc.controller.oracle) or bool(cls.oracle_channels)
-    plant = task.plant
-    va, qa = plant.dof_adr, plant.qpos_adr
-    state: dict[str, Any] = {"ctrl": None}
-
-    def truth() -> Oracle:
-        d = plant.data
-        q = d.qpos[qa + 3 : qa + 7].tolist()
-        return Oracle(tuple(d.qvel[va : va + 3].tolist()), (q[0], q[1], q[2], q[3]))
+    inner = scenario_controller(task, scenario)
 
     def policy(timestep) -> np.ndarray:
         obs = timestep.observation
         if isinstance(obs, dict) and FLAT_KEY not in obs:
             meas = Measurement._make(
-                float(obs[k]) if _SIZES[k] == () else tuple(obs[k].tolist())
+                float(obs[k]) if SIZES[k] == () else tuple(obs[k].tolist())
                 for k in MEASUREMENT_KEYS
             )
         else:  # flat observation: take the task's copy
             meas = task.measurement
-        ref = task.reference()
-        ctrl = state["ctrl"]
-        oracle = truth() if oracle_on else None
-        if timestep.first() or ctrl is None:
-            ctrl = state["ctrl"] = cls(
-                told,
-                gains,
-                sc.control_period,
-                estimator=sc.estimator,
-                oracle=sc.controller.oracle,
-            )
-            # the true initial attitude once, as the estimator's alignment (as the CLI run)
-            ctrl.start(meas, ref, task.setup.initial_quaternion, oracle)
-        return np.asarray(ctrl.step(meas, ref, oracle), dtype=np.float64)
+        return inner(meas, bool(timestep.first()))
 
-    policy.controller = lambda: state["ctrl"]  # type: ignore[attr-defined]
+    policy.controller = inner.controller  # type: ignore[attr-defined]
     return policy
