@@ -5,6 +5,11 @@ float32 option of the single environment."""
 from __future__ import annotations
 
 import math
+import os
+import shutil
+import subprocess
+import sys
+import time
 import warnings
 
 import gymnasium
@@ -143,3 +148,40 @@ def test_float32_observations_and_actions():
     ]
     with pytest.raises(ValueError, match="dtype"):
         QuadmjEnv("hover_yaw", dtype=np.int32)
+
+
+@pytest.mark.skipif(shutil.which("Xvfb") is None, reason="needs Xvfb for a display")
+def test_human_mode_opens_a_viewer_on_a_virtual_display(tmp_path):
+    # a private X server, then a fresh interpreter that flies 0.2 s in human mode: the helper
+    # process opens MuJoCo's passive viewer there; this process still loads no OpenGL library
+    display = f":{50 + os.getpid() % 200}"
+    xvfb = subprocess.Popen(
+        ["Xvfb", display, "-screen", "0", "800x600x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        time.sleep(1.0)
+        code = """
+import quadmj.gym, gymnasium as gym
+env = gym.make("quadmj/StepX-v0", render_mode="human", overrides=["duration=0.2"])
+obs, _ = env.reset(seed=0)
+policy = env.unwrapped.controller_policy()
+done = False
+while not done:
+    obs, _, term, trunc, _ = env.step(policy(obs))
+    done = term or trunc
+maps = open("/proc/self/maps").read()
+print("opengl here:", any(k in maps for k in ("libGL", "libEGL", "libLLVM")))
+env.close()
+"""
+        env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+        env["DISPLAY"] = display
+        out = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300
+        )
+        assert out.returncode == 0, out.stderr[-2000:]
+        assert "opengl here: False" in out.stdout
+    finally:
+        xvfb.terminate()
+        xvfb.wait(timeout=10)
