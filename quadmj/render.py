@@ -8,7 +8,7 @@ the vehicle's ``qpos`` and the camera pose. It creates its ``mujoco.Renderer`` (
 
 Why a separate process. The OpenGL backend of a headless Linux machine is EGL on Mesa's llvmpipe,
 which maps Mesa's own LLVM (``libLLVM-*.so``) into the process. PyTorch's triton, imported later
-(``torch._dynamo`` imports it, e.g. through ``torch.optim``), bundles another LLVM and crashes
+(``torch._dynamo`` imports it; SB3's PPO gets there), bundles another LLVM and crashes
 while loading (a segmentation fault in ``libtriton``'s initialisers; the class of MuJoCo issue
 644). In the helper process the OpenGL libraries never enter the caller's process, whatever it
 imports before or after, and the backend can be chosen for that process alone: the caller's

@@ -10,6 +10,7 @@ import os
 import re
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +53,17 @@ def test_the_sb3_ppo_example_trains_with_subprocess_workers(tmp_path):
     assert "total_timesteps=100_000" in code
     code = code.replace("total_timesteps=100_000", "total_timesteps=2048")
     code += '    print("frames", len(frames), frames[0].shape, frames[0].dtype)\n'
+    # and SB3's plain default, as most users write it (it asks for render_mode="rgb_array")
+    code += textwrap.indent(
+        textwrap.dedent("""
+        plain = make_vec_env("quadmj/HoverYaw-v0", n_envs=4, vec_env_cls=SubprocVecEnv)
+        plain.reset()
+        plain.step(np.stack([plain.action_space.sample() for _ in range(4)]))
+        print("default", plain.num_envs, plain.observation_space.dtype, plain.render_mode)
+        plain.close()
+        """),
+        "    ",
+    )
     script = tmp_path / "train_ppo.py"
     script.write_text(code)
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
@@ -66,5 +78,7 @@ def test_the_sb3_ppo_example_trains_with_subprocess_workers(tmp_path):
     )
     assert out.returncode == 0, out.stderr[-3000:]
     assert "frames 4 (480, 640, 3) uint8" in out.stdout
+    assert "default 4 float64 rgb_array" in out.stdout
+    assert "env_checker" not in out.stderr, out.stderr  # SB3's check_env: no warning at all
     assert (tmp_path / "ppo_hover_yaw.zip").is_file()
     assert "total_timesteps" in out.stdout  # SB3's own training log (verbose=1)
