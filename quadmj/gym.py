@@ -147,7 +147,8 @@ def _camera(task: ScenarioTask):
     """The chase camera of the task's current state."""
     d, qa = task.plant.data, task.plant.qpos_adr
     yaw = euler_from_quat(d.qpos[qa + 3 : qa + 7].tolist())[2]
-    return chase_camera(d.qpos[qa : qa + 3], yaw)
+    arm = max(math.hypot(x, y) for x, y, _ in task.plant.vehicle.rotor_positions)
+    return chase_camera(d.qpos[qa : qa + 3], yaw, arm)
 
 
 def _episode_seed(seed: int | None, episodes: int, rng: np.random.Generator, default: int) -> int:

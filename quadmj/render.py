@@ -49,8 +49,9 @@ __all__ = [
 RENDER_MODES: tuple[str, ...] = ("human", "rgb_array")
 """The render modes of the learning environments (besides ``None``)."""
 
-CHASE_DISTANCE = 1.6
-"""Camera distance from the centre of mass [m] (the airframe spans 0.45 m)."""
+CHASE_DISTANCE_PER_ARM = 7.5
+"""Camera distance from the centre of mass per metre of arm length (rotor hub to CoM): 1.6 m
+for the paper's airframe (arm 0.2125 m), 0.35 m for a Crazyflie."""
 
 CHASE_ELEVATION = -20.0
 """Camera elevation [deg] (negative: above the vehicle, looking down)."""
@@ -69,17 +70,19 @@ class CameraPose:
 def chase_camera(
     position: tuple[float, float, float] | np.ndarray,
     yaw: float,
-    distance: float = CHASE_DISTANCE,
+    arm: float,
     elevation: float = CHASE_ELEVATION,
 ) -> CameraPose:
-    """The chase camera for a vehicle at ``position`` [m] with heading ``yaw`` [rad].
+    """The chase camera for a vehicle at ``position`` [m] with heading ``yaw`` [rad] and arm
+    length ``arm`` [m] (its distance scales with the vehicle's size).
 
     MuJoCo's free camera looks along (cos el cos az, cos el sin az, sin el) at ``lookat`` from
     ``distance`` away, so azimuth = yaw puts the camera behind the vehicle, looking along its
     heading.
     """
     p = (float(position[0]), float(position[1]), float(position[2]))
-    return CameraPose(p, float(distance), math.degrees(yaw), float(elevation))
+    distance = CHASE_DISTANCE_PER_ARM * float(arm)
+    return CameraPose(p, distance, math.degrees(yaw), float(elevation))
 
 
 def display_available() -> bool:

@@ -37,10 +37,13 @@ def _near_centre(mask: np.ndarray, frac: float = 0.25) -> bool:
 
 
 def test_chase_camera_sits_behind_the_heading():
-    pose = chase_camera((1.0, 2.0, 3.0), math.pi / 2)
+    pose = chase_camera((1.0, 2.0, 3.0), math.pi / 2, 0.2125)
     assert pose.lookat == (1.0, 2.0, 3.0)
     assert pose.azimuth == pytest.approx(90.0)  # looking along +y, from -y
-    assert pose.elevation < 0 and pose.distance > 0.45  # above, and farther than the airframe
+    assert pose.elevation < 0 and pose.distance > 2 * 0.2125  # above, farther than the airframe
+    assert chase_camera((0, 0, 0), 0.0, 0.05).distance == pytest.approx(
+        pose.distance * 0.05 / 0.2125
+    )
 
 
 def test_rgb_array_shows_the_vehicle_and_follows_it():
