@@ -1,0 +1,190 @@
+"""The engine's API for drivers (the sweep, the bench, a tuner): execute planned runs on an
+executor with the journal, and get one record per run back, in plan order.
+
+::
+
+    runs = plan_runs(cases)                     # or plan(sweep)
+    with make_executor(jobs=2, retries=2) as ex:  # or Serial(), LocalPool(2), RayExecutor(...)
+        records = execute_runs(runs, out_dir, executor=ex, log=lambda run, rec: ...)
+
+A run already in ``out_dir/journal.jsonl`` (not as an error) is not run again; each finished run
+is appended to it at once. Runs with the same key (the same resolved scenario) run once.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from quadmj.errors import ConfigError
+from quadmj.experiments.executors import (
+    DEFAULT_RETRIES,
+    Executor,
+    OnRecord,
+    Serial,
+    check_retries,
+    check_run_timeout,
+    make_executor,
+)
+from quadmj.experiments.journal import Journal
+from quadmj.experiments.plan import RunSpec, ScenarioFile, read_scenario
+from quadmj.experiments.records import RECORD_MODES, unfinished_record
+from quadmj.experiments.worker import Task
+
+
+def groups_of(tasks: Sequence[Task], size: int = 1) -> list[list[Task]]:
+    """The tasks in consecutive groups of ``size`` (the last may be shorter)."""
+    if size < 1:
+        raise ConfigError("group_size", f"expected an integer >= 1, got {size!r}")
+    return [list(tasks[i : i + size]) for i in range(0, len(tasks), size)]
+
+
+def execute_tasks(
+    tasks: Sequence[Task],
+    executor: Executor,
+    *,
+    journal: Journal | None = None,
+    on_record: OnRecord | None = None,
+    group_size: int = 1,
+) -> dict[str, dict[str, Any]]:
+    """Runs the tasks on ``executor`` in groups of ``group_size``; each record is appended to
+    ``journal`` (if any) and handed to ``on_record`` as it arrives.
+
+    Returns:
+      key -> record, one per task.
+    """
+    got: dict[str, dict[str, Any]] = {}
+
+    def take(rec: dict[str, Any]) -> None:
+        got[rec["key"]] = rec
+        if journal is not None:
+            journal.append(rec["key"], rec)
+        if on_record is not None:
+            on_record(rec)
+
+    if tasks:
+        executor.run(groups_of(tasks, group_size), take)
+    return got
+
+
+def execute_runs(
+    runs: Sequence[RunSpec],
+    out: Path | None,
+    *,
+    jobs: int = 1,
+    ray: str | bool | None = None,
+    record: str = "none",
+    series: bool = False,
+    progress: bool | None = None,
+    desc: str = "runs",
+    log: Callable[[RunSpec, dict[str, Any]], None] | None = None,
+    retries: int = DEFAULT_RETRIES,
+    run_timeout: float | None = None,
+    executor: Executor | None = None,
+    group_size: int = 1,
+) -> list[dict[str, Any]]:
+    """Runs (or resumes) the runs; returns one record per run, in run order.
+
+    Args:
+      runs: from :func:`~quadmj.experiments.plan.plan` or
+        :func:`~quadmj.experiments.plan.plan_runs`.
+      out: the sweep's directory: its journal is read (finished runs are skipped) and appended
+        to; None keeps no journal (nothing is resumable).
+      jobs: worker processes (1: in this process); with ``ray``, the CPUs of a local Ray.
+      ray: None/False: the local executor; True or "": a local Ray instance; an address: that
+        Ray cluster.
+      record: ``none``, ``failures`` or ``all``: which runs write a ``.rrd`` into ``out/runs``.
+      series: also keep the downsampled position-error series per run (the bench's plot).
+      progress: a tqdm bar over runs (None: when stderr is a terminal).
+      log: called in the parent with each finished run and its record (e.g. a progress line).
+      retries: how often a run lost with its worker is run again before it is an error row.
+      run_timeout: seconds a run may take before it is stopped and recorded as an error row.
+      executor: an executor to use (and leave open, e.g. a tuner's pool across batches); None:
+        one made from ``jobs``, ``ray``, ``retries`` and ``run_timeout``, closed at the end.
+      group_size: runs handed to a worker at once (1: one by one).
+    """
+    if record not in RECORD_MODES:
+        raise ConfigError("--record", f"expected one of {', '.join(RECORD_MODES)}, got {record!r}")
+    retries = check_retries(retries)
+    run_timeout = check_run_timeout(run_timeout)
+    if record != "none" and out is None:
+        raise ConfigError("--record", "recordings need an output directory")
+    journal = Journal(out / "journal.jsonl") if out is not None else None
+    done: dict[str, dict[str, Any]] = {
+        k: v for k, v in (journal.records.items() if journal else ()) if v["status"] != "error"
+    }
+    by_key: dict[str, list[RunSpec]] = {}
+    for r in runs:
+        by_key.setdefault(r.key, []).append(r)
+    docs: dict[Path, ScenarioFile] = {}
+    tasks: list[Task] = []
+    for key, group in by_key.items():
+        r = group[0]
+        if key in done:
+            continue
+        if r.refused is not None:
+            rec = unfinished_record(key, "refused", f"refused: {r.refused}")
+            done[key] = rec
+            if journal:
+                journal.append(key, rec)
+            continue
+        sf = docs.get(r.file) or docs.setdefault(r.file, read_scenario(r.file))
+        tasks.append(
+            Task(
+                r.index,
+                key,
+                sf.doc,
+                sf.source,
+                str(sf.path.parent),
+                r.overrides,
+                record,
+                str(out / "runs") if out is not None else None,
+                series,
+            )
+        )
+    own = executor is None
+    if executor is None:
+        if ray in (None, False) and len(tasks) <= 1 and run_timeout is None:
+            executor = Serial()  # one run: no pool to start
+        else:
+            executor = make_executor(jobs, ray, retries=retries, run_timeout=run_timeout)
+    bar = None
+    if tasks:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=len(tasks),
+            desc=desc,
+            unit="run",
+            # no bar without a stderr (started with 2>&-: sys.stderr is None), else as asked
+            disable=(
+                sys.stderr is None
+                or ((not sys.stderr.isatty()) if progress is None else not progress)
+            ),
+            file=sys.stderr,
+            dynamic_ncols=True,
+        )
+
+    def on_record(rec: dict[str, Any]) -> None:
+        if bar is not None:
+            bar.update(1)
+        if log is not None:
+            for r in by_key[rec["key"]]:
+                log(r, rec)
+
+    try:
+        done.update(
+            execute_tasks(
+                tasks, executor, journal=journal, on_record=on_record, group_size=group_size
+            )
+        )
+    finally:
+        if own:
+            executor.close()
+        if bar is not None:
+            bar.close()
+        if journal:
+            journal.close()
+    return [done[r.key] for r in runs]
