@@ -181,8 +181,9 @@ def sweep_main(argv: Sequence[str] | None = None) -> int:
     )
     if m["errors"]:
         print(
-            f"error: {m['errors']} run(s) raised an exception (status 'error' in the results, "
-            f"e.g. {m['first_error']}); a rerun retries them",
+            f"error: {m['errors']} run(s) did not finish: an exception, a worker lost more often "
+            f"than --retries allows or --run-timeout (status 'error' in the results, e.g. "
+            f"{m['first_error']}); a rerun retries them",
             file=sys.stderr,
         )
         return 3

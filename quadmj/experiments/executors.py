@@ -25,6 +25,7 @@ import contextlib
 import math
 import signal
 import sys
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -389,11 +390,17 @@ class RayExecutor(Executor):
         except ImportError:
             raise ConfigError("--ray", "ray is not installed: pip install 'quadmj[ray]'") from None
         if not ray.is_initialized():
+            main = threading.current_thread() is threading.main_thread()
+            previous = signal.getsignal(signal.SIGTERM) if main else None
             if self.address:
                 ray.init(address=self.address, log_to_driver=False)
             else:
                 ray.init(num_cpus=self.cpus, include_dashboard=False, log_to_driver=False)
             self._started = True
+            if previous is not None:
+                # Ray's core installs its own SIGTERM handler (it ends the process at once):
+                # give SIGTERM back to the caller's handler, so the sweep unwinds and says so
+                signal.signal(signal.SIGTERM, previous)
         if self._remote is None:
             self._remote = ray.remote(num_cpus=1, max_retries=self.retries)(self.group_runner)
         return ray
