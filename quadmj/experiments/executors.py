@@ -29,7 +29,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from quadmj.errors import ConfigError
@@ -146,11 +146,11 @@ def _pool_worker(conn: Connection, group_runner: GroupRunner) -> None:
         if msg is None:
             return
         gid, tasks = msg
-        conn.send(("start", gid))
-        records = group_runner(tasks)
         try:
+            conn.send(("start", gid))
+            records = group_runner(tasks)
             conn.send(("done", gid, records))
-        except (BrokenPipeError, OSError):
+        except (BrokenPipeError, OSError):  # the parent is gone
             return
 
 
@@ -161,6 +161,21 @@ class _Worker:
     gid: int | None = None  # the group it holds
     started: float | None = None  # when it began that group (monotonic)
     ever_started: bool = False
+
+
+@dataclass
+class _Batch:
+    """One ``run`` call of a pool: the groups, which wait, how often each was lost."""
+
+    groups: Sequence[Sequence[Task]]
+    on_record: OnRecord
+    pending: deque[int] = field(default_factory=deque)
+    attempts: list[int] = field(default_factory=list)
+    start_failures: int = 0  # workers in a row that died before beginning a group
+
+    def __post_init__(self) -> None:
+        self.pending.extend(range(len(self.groups)))
+        self.attempts = [0] * len(self.groups)
 
 
 def _exit_reason(process: BaseProcess) -> str:
@@ -228,107 +243,117 @@ class LocalPool(Executor):
             self._workers.remove(w)
 
     def run(self, groups: Sequence[Sequence[Task]], on_record: OnRecord) -> None:
-        from multiprocessing.connection import wait
-
-        pending = deque(range(len(groups)))
-        attempts = [0] * len(groups)
-        start_failures = 0
-
-        def lost(w: _Worker) -> None:
-            nonlocal start_failures
-            gid = w.gid
-            began = w.started is not None
-            reason = _exit_reason(w.process)
-            self._discard(w, kill=True)
-            if gid is None:
-                return
-            if not began:  # died before it began the group (e.g. while importing)
-                start_failures = 0 if w.ever_started else start_failures + 1
-                if start_failures >= START_FAILURES:
-                    raise RuntimeError(
-                        f"{START_FAILURES} worker processes in a row died before starting a run "
-                        f"(the last {reason})"
-                    )
-                pending.appendleft(gid)
-                return
-            attempts[gid] += 1
-            keys = ", ".join(t.key[:16] for t in groups[gid])
-            if attempts[gid] <= self.retries:
-                self.warn(
-                    f"warning: a worker was lost ({reason}) during run {keys}; running it again "
-                    f"({attempts[gid]} of {self.retries} retries)"
-                )
-                pending.appendleft(gid)
-                return
-            self.warn(f"warning: a worker was lost ({reason}) during run {keys}; no retry left")
-            message = (
-                f"error: its worker was lost {attempts[gid]} time(s), the last {reason} "
-                f"(retries exhausted: --retries {self.retries})"
-            )
-            for t in groups[gid]:
-                on_record(unfinished_record(t.key, "error", message))
-
+        batch = _Batch(groups, on_record)
         try:
-            while True:
-                for w in [w for w in self._workers if w.gid is None]:
-                    if not w.process.is_alive():  # an idle worker died: replace it quietly
-                        self._discard(w)
-                busy = [w for w in self._workers if w.gid is not None]
-                if not pending and not busy:
-                    return
-                while pending and len(self._workers) < self.jobs:
-                    self._workers.append(self._spawn())
-                for w in self._workers:
-                    if w.gid is None and pending:
-                        gid = pending.popleft()
-                        try:
-                            w.conn.send((gid, list(groups[gid])))
-                        except (BrokenPipeError, OSError):
-                            pending.appendleft(gid)
-                            self._discard(w, kill=True)
-                            continue
-                        w.gid, w.started = gid, None
-                busy = [w for w in self._workers if w.gid is not None]
-                timeout = 1.0
-                now = time.monotonic()
-                if self.run_timeout is not None:
-                    for w in busy:
-                        if w.started is not None and w.gid is not None:
-                            limit = self.run_timeout * len(groups[w.gid])
-                            timeout = min(timeout, max(0.0, w.started + limit - now))
-                ready = set(wait([x for w in busy for x in (w.conn, w.process.sentinel)], timeout))
-                now = time.monotonic()
-                for w in busy:
-                    if w.conn in ready or w.process.sentinel in ready:
-                        try:
-                            msg = w.conn.recv() if w.conn.poll() else None
-                        except (EOFError, OSError):
-                            msg = None
-                        if msg is None:
-                            lost(w)
-                        elif msg[0] == "start":
-                            w.started, w.ever_started = now, True
-                            start_failures = 0
-                        else:
-                            _, gid, records = msg
-                            w.gid, w.started = None, None
-                            for rec in records:
-                                on_record(rec)
-                    elif self.run_timeout is not None and w.started is not None:
-                        assert w.gid is not None
-                        limit = self.run_timeout * len(groups[w.gid])
-                        if now - w.started > limit:
-                            gid = w.gid
-                            self._discard(w, kill=True)
-                            for t in groups[gid]:
-                                on_record(
-                                    unfinished_record(
-                                        t.key, "error", _timeout_message(self.run_timeout), limit
-                                    )
-                                )
+            while batch.pending or self._busy():
+                self._replace_dead_idle_workers()
+                self._hand_out(batch)
+                self._wait_and_collect(batch)
         except BaseException:
             self._kill_all()  # interrupted (SIGINT, SIGTERM) or broken: stop every run now
             raise
+
+    def _busy(self) -> list[_Worker]:
+        return [w for w in self._workers if w.gid is not None]
+
+    def _replace_dead_idle_workers(self) -> None:
+        for w in [w for w in self._workers if w.gid is None and not w.process.is_alive()]:
+            self._discard(w)  # a new one is started when there is work for it
+
+    def _hand_out(self, batch: _Batch) -> None:
+        """Starts workers up to ``jobs`` while groups wait, and gives each idle one a group."""
+        idle = sum(1 for w in self._workers if w.gid is None)
+        while idle < len(batch.pending) and len(self._workers) < self.jobs:
+            self._workers.append(self._spawn())
+            idle += 1
+        for w in list(self._workers):
+            if w.gid is None and batch.pending:
+                gid = batch.pending.popleft()
+                try:
+                    w.conn.send((gid, list(batch.groups[gid])))
+                except (BrokenPipeError, OSError):  # it died idle: the group goes back
+                    batch.pending.appendleft(gid)
+                    self._discard(w, kill=True)
+                    continue
+                w.gid, w.started = gid, None
+
+    def _limit(self, batch: _Batch, w: _Worker) -> float | None:
+        """When ``w``'s group runs out of time (monotonic); None: no limit, or not begun."""
+        if self.run_timeout is None or w.started is None or w.gid is None:
+            return None
+        return w.started + self.run_timeout * len(batch.groups[w.gid])
+
+    def _wait_and_collect(self, batch: _Batch) -> None:
+        """Waits (at most a second: signals are handled between two waits) for a message, a
+        death or a time limit, and deals with each."""
+        from multiprocessing.connection import wait
+
+        busy = self._busy()
+        now = time.monotonic()
+        limits = [t for w in busy if (t := self._limit(batch, w)) is not None]
+        timeout = min([1.0, *(max(0.0, t - now) for t in limits)])
+        ready = set(wait([x for w in busy for x in (w.conn, w.process.sentinel)], timeout))
+        now = time.monotonic()
+        for w in busy:
+            if w.conn in ready or w.process.sentinel in ready:
+                try:
+                    msg = w.conn.recv() if w.conn.poll() else None
+                except (EOFError, OSError):
+                    msg = None
+                if msg is None:
+                    self._lost(batch, w)
+                elif msg[0] == "start":
+                    w.started, w.ever_started = now, True
+                    batch.start_failures = 0
+                else:
+                    w.gid, w.started = None, None
+                    for rec in msg[2]:
+                        batch.on_record(rec)
+            elif (limit := self._limit(batch, w)) is not None and now > limit:
+                self._out_of_time(batch, w)
+
+    def _lost(self, batch: _Batch, w: _Worker) -> None:
+        """``w`` died: its group runs again (or, past the retries, is error rows)."""
+        gid, began = w.gid, w.started is not None
+        reason = _exit_reason(w.process)
+        self._discard(w, kill=True)
+        if gid is None:
+            return
+        if not began:  # it died before it began the group (e.g. importing): not the run's fault
+            batch.start_failures = 0 if w.ever_started else batch.start_failures + 1
+            if batch.start_failures >= START_FAILURES:
+                raise RuntimeError(
+                    f"{START_FAILURES} worker processes in a row died before starting a run "
+                    f"(the last {reason})"
+                )
+            batch.pending.appendleft(gid)
+            return
+        batch.attempts[gid] += 1
+        n = batch.attempts[gid]
+        keys = ", ".join(t.key[:16] for t in batch.groups[gid])
+        if n <= self.retries:
+            self.warn(
+                f"warning: a worker was lost ({reason}) during run {keys}; running it again "
+                f"({n} of {self.retries} retries)"
+            )
+            batch.pending.appendleft(gid)
+            return
+        self.warn(f"warning: a worker was lost ({reason}) during run {keys}; no retry left")
+        message = (
+            f"error: its worker was lost {n} time(s), the last {reason} "
+            f"(retries exhausted: --retries {self.retries})"
+        )
+        for t in batch.groups[gid]:
+            batch.on_record(unfinished_record(t.key, "error", message))
+
+    def _out_of_time(self, batch: _Batch, w: _Worker) -> None:
+        """``w``'s group ran past its limit: the worker is killed, the runs are error rows."""
+        assert w.gid is not None and self.run_timeout is not None
+        group = batch.groups[w.gid]
+        self._discard(w, kill=True)
+        message = _timeout_message(self.run_timeout)
+        for t in group:
+            batch.on_record(unfinished_record(t.key, "error", message, self.run_timeout))
 
     def _kill_all(self) -> None:
         for w in self._workers:
