@@ -468,8 +468,9 @@ class RayExecutor(Executor):
                             ray.cancel(ref, force=True)
                             cancelled.add(ref)
         except BaseException:
-            for ref in inflight:
-                ray.cancel(ref, force=True)
+            for ref in inflight:  # interrupted: stop what runs (Ray may be half gone already)
+                with contextlib.suppress(Exception):
+                    ray.cancel(ref, force=True)
             raise
 
     def close(self) -> None:
