@@ -274,3 +274,16 @@ def test_bad_retries_and_run_timeout_are_one_line_exit_2(lost, tmp_path, capsys,
     assert bench_main(["--scenarios", str(SCENARIOS / "wind_1n.yaml"), *flags]) == 2
     err = capsys.readouterr().err
     assert err.startswith(expected) and err.count("\n") == 1, err
+
+
+def test_a_bench_cell_past_the_timeout_is_an_error_cell(tmp_path, capsys):
+    from quadmj.bench import main as bench_main
+
+    out = tmp_path / "bench"
+    argv = ["--scenarios", str(SCENARIOS / "yaw_drift_120s.yaml"), "--controllers", "scenario"]
+    code = bench_main([*argv, "--run-timeout", "2", "--no-plots", "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 3 and err.count("\n") == 1, err
+    assert "yaw_drift_120s x scenario: error: stopped at the run time limit of 2 s" in err
+    md = (out / "results.md").read_text()
+    assert "**ERROR** (stopped at the run time limit of 2 s (--run-timeout))" in md

@@ -277,8 +277,19 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
     written = write_results(cells, args.out, meta, make_plots=not args.no_plots)
     n_pass = sum(c["status"] == "pass" for c in cells)
     n_ref = sum(c["status"] == "refused" for c in cells)
+    errors = [c for c in cells if c["status"] == "error"]
+    n_fail = len(cells) - n_pass - n_ref - len(errors)
     print(
-        f"{len(cells)} cells: {n_pass} pass, {len(cells) - n_pass - n_ref} fail, {n_ref} refused;"
-        f" {wall:.1f} s; wrote {', '.join(str(p) for p in written)}"
+        f"{len(cells)} cells: {n_pass} pass, {n_fail} fail, {n_ref} refused"
+        + (f", {len(errors)} error" if errors else "")
+        + f"; {wall:.1f} s; wrote {', '.join(str(p) for p in written)}"
     )
+    if errors:
+        print(
+            f"error: {len(errors)} cell(s) did not finish (an exception, a worker lost more often "
+            f"than --retries allows or --run-timeout), e.g. {errors[0]['scenario']} x "
+            f"{errors[0]['controller']}: {errors[0]['message']}",
+            file=sys.stderr,
+        )
+        return 3
     return 0

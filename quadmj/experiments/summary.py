@@ -84,6 +84,9 @@ def _verdict(cell: Mapping[str, Any]) -> str:
         return f"refused: {cell['refused_reason']}{mark}"
     if cell["status"] == "pass":
         return f"pass{mark}"
+    if cell["status"] == "error":  # it did not finish: raised, lost its worker, out of time
+        reason = cell["message"].removeprefix("error: ").replace("|", "\\|")
+        return f"**ERROR** ({reason})"
     bits = []
     if cell["termination"] != "completed":
         bits.append(f"{cell['termination']} @ {cell['termination_time_s']:.2f} s")
