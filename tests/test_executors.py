@@ -114,7 +114,7 @@ def test_a_sigkilled_pool_worker_costs_nothing(lost, tmp_path):
     os.kill(workers[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err.decode()
-    assert b"a worker was lost (killed by SIGKILL)" in err and b"running it again" in err
+    assert b"warning: a worker was lost (killed by SIGKILL)" in err and b"running it again" in err
     _compare(pq.read_table(reference), pq.read_table(out / "results.parquet"))
 
 

@@ -319,6 +319,7 @@ class LocalPool(Executor):
         self._discard(w, kill=True)
         if gid is None:
             return
+        keys = ", ".join(t.key[:16] for t in batch.groups[gid])
         if not began:  # it died before it began the group (e.g. importing): not the run's fault
             batch.start_failures = 0 if w.ever_started else batch.start_failures + 1
             if batch.start_failures >= START_FAILURES:
@@ -326,11 +327,14 @@ class LocalPool(Executor):
                     f"{START_FAILURES} worker processes in a row died before starting a run "
                     f"(the last {reason})"
                 )
+            self.warn(
+                f"warning: a worker was lost ({reason}) before it began run {keys}; running it "
+                "again (not counted as a retry)"
+            )
             batch.pending.appendleft(gid)
             return
         batch.attempts[gid] += 1
         n = batch.attempts[gid]
-        keys = ", ".join(t.key[:16] for t in batch.groups[gid])
         if n <= self.retries:
             self.warn(
                 f"warning: a worker was lost ({reason}) during run {keys}; running it again "
