@@ -470,7 +470,7 @@ def test_compare_and_bench_exit_3_on_an_internal_failure(capsys, tmp_path, monke
         "quadmj.compare: error: internal error: RuntimeError: compare bug"
     )
 
-    monkeypatch.setattr(bench, "run_matrix", broken)
+    monkeypatch.setattr("quadmj.experiments.cli.run_matrix", broken)  # where bench.main finds it
     code = bench.main(
         ["--scenarios", str(SCENARIOS / "hover_yaw.yaml"), "--out", str(tmp_path / "b")]
     )
