@@ -118,6 +118,29 @@ def test_a_sigkilled_pool_worker_costs_nothing(lost, tmp_path):
     _compare(pq.read_table(reference), pq.read_table(out / "results.parquet"))
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_no_worker_outlives_a_sigkilled_sweep(tmp_path):
+    """Killed in the middle of runs of minutes, the sweep takes its workers with it at once."""
+    path = tmp_path / "long.yaml"
+    path.write_text(
+        f"name: long\nscenarios: [{SCENARIOS / 'noise_mocap.yaml'}]\n"
+        "axes: {duration: [0.2, 600, 601]}\n"
+    )
+    out = tmp_path / "parent_killed"
+    proc = _sweep(path, out, "--jobs", "2", "--no-progress")
+    _wait_for(lambda: _lines(out / "journal.jsonl") >= 1, what="a finished run")
+    time.sleep(0.5)  # both workers are in a long run now
+    workers = [p for p in _descendants(proc.pid) if b"spawn_main" in _cmdline(p)]
+    assert len(workers) == 2
+    proc.kill()
+    proc.communicate(timeout=30)
+    _wait_for(
+        lambda: not [p for p in workers if b"spawn_main" in _cmdline(p)],
+        timeout=10,
+        what="the workers of a killed sweep to end",
+    )
+
+
 def test_a_run_lost_more_often_than_the_retries_is_an_error_row(lost, tmp_path):
     """Through the Python API: each time a run finishes, the other busy worker is SIGKILLed."""
     path, _ = lost

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import signal
 import sys
 import threading
@@ -134,9 +135,25 @@ class Serial(Executor):
 # ----------------------------------------------------------------------------------------------
 
 
-def _pool_worker(conn: Connection, group_runner: GroupRunner) -> None:
+def _die_with(parent: int) -> None:
+    """Linux: this worker gets SIGKILL when the process that started it dies, even by SIGKILL
+    (no worker outlives a killed sweep, running on for minutes); elsewhere it ends at its next
+    message (the pipe closes)."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    pr_set_pdeathsig = 1
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL)
+    if os.getppid() != parent:  # it died before prctl took effect
+        os._exit(1)
+
+
+def _pool_worker(conn: Connection, group_runner: GroupRunner, parent: int) -> None:
     """A pool worker's life: warm up once, then ``(gid, tasks)`` in, ``("start", gid)`` and
     ``("done", gid, records)`` out, until ``None`` or the parent's end closes."""
+    _die_with(parent)
     warm_up()
     while True:
         try:
@@ -200,6 +217,9 @@ class LocalPool(Executor):
       run_timeout: seconds one run may take (a group of n runs: n times that); None: no limit.
       group_runner: what a worker does with a group.
       warn: where a lost worker is reported (a line on stderr by default).
+
+    On Linux the workers die with the thread that started them (``PR_SET_PDEATHSIG``): use a pool
+    from a thread that outlives it (the main thread of a driver).
     """
 
     def __init__(
@@ -228,7 +248,10 @@ class LocalPool(Executor):
         ctx = mp.get_context("spawn")
         parent, child = ctx.Pipe(duplex=True)
         proc = ctx.Process(
-            target=_pool_worker, args=(child, self.group_runner), name="quadmj-worker", daemon=True
+            target=_pool_worker,
+            args=(child, self.group_runner, os.getpid()),
+            name="quadmj-worker",
+            daemon=True,
         )
         proc.start()
         child.close()
