@@ -114,7 +114,7 @@ def test_a_sigkilled_pool_worker_costs_nothing(lost, tmp_path):
     os.kill(workers[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err.decode()
-    assert b"warning: a worker was lost (killed by SIGKILL)" in err and b"running it again" in err
+    assert b"warning: a worker was lost (killed by SIGKILL)" in err  # almost always mid-run
     _compare(pq.read_table(reference), pq.read_table(out / "results.parquet"))
 
 
@@ -142,23 +142,30 @@ def test_no_worker_outlives_a_sigkilled_sweep(tmp_path):
 
 
 def test_a_run_lost_more_often_than_the_retries_is_an_error_row(lost, tmp_path):
-    """Through the Python API: each time a run finishes, the other busy worker is SIGKILLed."""
+    """Through the Python API: a worker 0.1 s into a run is SIGKILLed, with no retry allowed."""
+    import threading
+
     path, _ = lost
     runs = plan(load_sweep(path))[:4]
     warnings: list[str] = []
     with LocalPool(2, retries=0, warn=warnings.append) as pool:
         killed: list[int] = []
 
-        def kill_a_busy_worker(run, rec) -> None:
-            if killed:
-                return
-            for w in pool._workers:
-                if w.started is not None and w.process.pid is not None:
-                    os.kill(w.process.pid, signal.SIGKILL)
-                    killed.append(w.process.pid)
-                    return
+        def kill_a_busy_worker() -> None:
+            deadline = time.monotonic() + 60
+            while not killed and time.monotonic() < deadline:
+                for w in list(pool._workers):
+                    began = w.started
+                    if began is not None and time.monotonic() - began > 0.1 and w.process.pid:
+                        os.kill(w.process.pid, signal.SIGKILL)
+                        killed.append(w.process.pid)
+                        return
+                time.sleep(0.005)
 
-        records = execute_runs(runs, tmp_path, executor=pool, log=kill_a_busy_worker)
+        killer = threading.Thread(target=kill_a_busy_worker, daemon=True)
+        killer.start()
+        records = execute_runs(runs, tmp_path, executor=pool)
+        killer.join()
         assert len(killed) == 1
         errors = [r for r in records if r["status"] == "error"]
         assert len(errors) == 1 and len(warnings) == 1

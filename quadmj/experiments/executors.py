@@ -281,6 +281,7 @@ class LocalPool(Executor):
 
     def _replace_dead_idle_workers(self) -> None:
         for w in [w for w in self._workers if w.gid is None and not w.process.is_alive()]:
+            self.warn(f"warning: a worker was lost ({_exit_reason(w.process)}) between runs")
             self._discard(w)  # a new one is started when there is work for it
 
     def _hand_out(self, batch: _Batch) -> None:
