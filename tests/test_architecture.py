@@ -19,14 +19,6 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "quadmj"
 DOC = ROOT / "docs" / "architecture.md"
 
-# PENDING(engine): until the `engine` branch's quadmj/experiments/ package is merged, the old
-# quadmj.sweep and quadmj.bench import each other and the doc's `quadmj.experiments.*` row names
-# nothing yet. These two facts are accepted ONLY while quadmj/experiments/ is absent; once the
-# package exists they are errors like any other. Delete this block after the merge.
-ENGINE_LANDED = (PACKAGE / "experiments" / "__init__.py").is_file()
-PENDING_ENGINE_CYCLE = frozenset({"quadmj.sweep", "quadmj.bench"})
-PENDING_ENGINE_ROWS = frozenset({"quadmj.experiments.*"})
-
 
 def _module_name(path: Path) -> str:
     parts = list(path.relative_to(ROOT).with_suffix("").parts)
@@ -207,8 +199,6 @@ def test_the_import_reader_sees_what_it_must_and_skips_type_checking(tmp_path):
 
 def test_no_import_cycles_among_quadmj_modules():
     found = cycles(import_graph())
-    if not ENGINE_LANDED:  # PENDING(engine): see the top of this file
-        found = [c for c in found if c != PENDING_ENGINE_CYCLE]
     assert found == [], f"import cycles among quadmj modules: {found}"
 
 
@@ -227,8 +217,6 @@ def test_the_layer_table_names_every_module_and_only_existing_ones():
             exists = row in modules
         if not exists:
             absent.append(row)
-    if not ENGINE_LANDED:  # PENDING(engine): see the top of this file
-        absent = [r for r in absent if r not in PENDING_ENGINE_ROWS]
     assert absent == [], f"rows of {DOC.name} naming no module: {absent}"
 
 
