@@ -31,7 +31,6 @@ from typing import Protocol
 import numpy as np
 
 from quadmj.plant import SensorLayout
-from quadmj.scenario import SensorConfig
 from quadmj.types import Measurement
 
 
@@ -51,7 +50,6 @@ class SensorSettings(Protocol):
     def latency(self) -> float: ...
 
 
-IDEAL = SensorConfig()  # a perfect sensor: the scenario's defaults
 _new_tuple = tuple.__new__
 
 
@@ -159,9 +157,9 @@ class SensorLayer:
         normals = _normals(rng)
         names = ("position", "accelerometer", "gyro")
         chans: list[_Channel | None] = []
-        for name in names:
-            s = IDEAL if settings is None else getattr(settings, name)
-            chans.append(None if _is_ideal(s) else _Channel(s, dt, normals, name))
+        for name in names:  # no settings: ideal sensors, as the scenario's defaults are
+            s = None if settings is None else getattr(settings, name)
+            chans.append(None if s is None or _is_ideal(s) else _Channel(s, dt, normals, name))
         self._chans = tuple(chans)
         self.ideal = all(c is None for c in chans)
         # One getter per sensor, resolved once: raw sensordata list -> that sensor's tuple.
