@@ -203,7 +203,7 @@ class ScenarioTask:
 
     def physics_step(self) -> bool:
         """One iteration of the CLI run loop; False when the episode is over."""
-        if self.termination.early or self.step_index >= self.n_steps:
+        if self.termination is not Termination.COMPLETED or self.step_index >= self.n_steps:
             return False
         sc = self.scenario
         plant = self.plant
@@ -211,6 +211,8 @@ class ScenarioTask:
         t = self.step_index * sc.timestep
         dist = self._dist
         wrench = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) if dist.is_zero else dist.sample(t)
+        if dist.has_wind and plant.air is not None:  # moving air, as the CLI loop
+            plant.wind = dist.sample_wind(t)
         plant.set_controls(self._cmd)
         plant.set_disturbance(*wrench)
         warnings_before = self._warning_count()
@@ -227,9 +229,11 @@ class ScenarioTask:
             self._warning_count() > warnings_before,
         )
         if stop is not None:
+            if stop is Termination.GROUND_CONTACT and term.touchdown:
+                stop = Termination.TOUCHED_DOWN  # a landing: the episode's end, not a crash
             self.termination = stop
         self._arrive()
-        return not self.termination.early and self.step_index < self.n_steps
+        return self.termination is Termination.COMPLETED and self.step_index < self.n_steps
 
     def step(self, action: Any) -> None:
         """One control period: the command, then ``control_substeps`` physics steps (fewer when
@@ -308,13 +312,14 @@ class ScenarioTask:
 
     @property
     def terminated(self) -> bool:
-        """The episode stopped early (non-finite state, fly-away, ground contact)."""
-        return self.termination.early
+        """The episode stopped before its duration (non-finite state, fly-away, ground contact;
+        or a landing, ``touched_down``, with ``termination.touchdown``)."""
+        return self.termination is not Termination.COMPLETED
 
     @property
     def truncated(self) -> bool:
         """The episode reached ``scenario.duration`` without stopping early."""
-        return not self.termination.early and self.step_index >= self.n_steps
+        return self.termination is Termination.COMPLETED and self.step_index >= self.n_steps
 
 
 def make_task(
