@@ -28,7 +28,6 @@ Only this module and :mod:`quadmj.plant` handle ``MjData``. A controller gets ``
 
 from __future__ import annotations
 
-import enum
 import functools
 import math
 import struct
@@ -64,26 +63,12 @@ from quadmj.rotations import quat_from_euler
 from quadmj.rows import AIR_LAYOUT, AIR_WIDTH, ROW_LAYOUT, ROW_WIDTH
 from quadmj.scenario import Scenario
 from quadmj.sensors import SensorLayer
+from quadmj.termination import Termination
 from quadmj.trajectories import build_trajectory
 from quadmj.types import Measurement, Oracle, Quat, Reference, Vec3
 
 if TYPE_CHECKING:  # rerun is imported only when a run records
     from quadmj.recording.live import LiveView
-
-
-class Termination(enum.Enum):
-    """Why a run ended. ``COMPLETED`` is the only normal end."""
-
-    COMPLETED = "completed"
-    NON_FINITE = "non_finite"
-    FLY_AWAY = "fly_away"
-    GROUND_CONTACT = "ground_contact"
-    BARRIER_CROSSED = "barrier_crossed"
-    TOUCHED_DOWN = "touched_down"  # the floor, with termination.touchdown: a landing, a normal end
-
-    @property
-    def early(self) -> bool:
-        return self is not Termination.COMPLETED and self is not Termination.TOUCHED_DOWN
 
 
 _MESSAGES = {

@@ -23,6 +23,7 @@ from quadmj.experiments.engine import execute_runs
 from quadmj.experiments.executors import DEFAULT_RETRIES
 from quadmj.experiments.plan import RunSpec, plan
 from quadmj.experiments.spec import Axis, Sweep
+from quadmj.termination import NORMAL_ENDS
 
 
 @dataclass(frozen=True)
@@ -276,7 +277,7 @@ def run_matrix(
             return
         counter[0] += 1
         status = rec["status"]
-        if status == "fail" and rec["termination"] != "completed":
+        if status == "fail" and rec["termination"] not in NORMAL_ENDS:
             status += f" ({rec['termination']})"
         name = run.scenario.name if run.scenario is not None else run.file.stem
         log.write(

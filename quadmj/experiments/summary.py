@@ -9,6 +9,7 @@ from typing import Any
 from quadmj.errors import ConfigError
 from quadmj.experiments._format import fmt_fixed, fmt_number, fmt_value, json_safe
 from quadmj.experiments.bench import DESCRIPTIONS, ORACLE_MARK
+from quadmj.termination import NORMAL_ENDS
 
 
 def summary_markdown(
@@ -42,7 +43,7 @@ def summary_markdown(
     for c in cells:
         ci = c["wilson95"]
         rate = f"{c['success_rate']:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "–"
-        early = ", ".join(f"{t} {n}" for t, n in c["terminations"].items() if t != "completed")
+        early = ", ".join(f"{t} {n}" for t, n in c["terminations"].items() if t not in NORMAL_ENDS)
         cols = [f"`{c['scenario']}`", *(fmt_value(c["axes"][k]) for k in axis_keys), str(c["runs"])]
         cols += [rate, early or "–"]
         for m in present:
@@ -88,7 +89,7 @@ def _verdict(cell: Mapping[str, Any]) -> str:
         reason = cell["message"].removeprefix("error: ").replace("|", "\\|")
         return f"**ERROR** ({reason})"
     bits = []
-    if cell["termination"] != "completed":
+    if cell["termination"] not in NORMAL_ENDS:
         bits.append(f"{cell['termination']} @ {cell['termination_time_s']:.2f} s")
     bad = [
         _SHORT.get(v["metric"], v["metric"]) + ("=null" if v["value"] is None else "")
@@ -215,7 +216,7 @@ def bench_markdown(cells: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) 
                 g[k] = "refused"
             else:
                 s = fmt(c)
-                early = c["termination"] not in (None, "completed")
+                early = c["termination"] is not None and c["termination"] not in NORMAL_ENDS
                 g[k] = f"{s} ⚠" if early else s
         out += _table(rows, cols, g, headers)
 
