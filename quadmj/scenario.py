@@ -219,7 +219,9 @@ class ControllerConfig:
     Attributes:
       name: registry name of the controller.
       gains: the gains as the controller's ``validate_gains`` returned them, read-only (nested
-        mappings are read-only too; lists and arrays became tuples).
+        mappings are read-only too; lists and arrays became tuples): the scenario's explicit
+        gains over the controller's defaults for the nominal model of ``plant``'s vehicle
+        (``default_gains``; the printed gains on the paper's vehicle).
       oracle: enabled ground-truth channels, a subset of :data:`ORACLE_CHANNELS`.
     """
 
@@ -730,7 +732,7 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
         )
     disturbances = _disturbances(_mapping(doc.get("disturbances"), "disturbances"), dt, seed)
     reference, origin = _reference(doc.get("reference"), initial.position)
-    controller = _controller(_mapping(doc.get("controller"), "controller"))
+    controller = _controller(_mapping(doc.get("controller"), "controller"), plant)
     thresholds = _thresholds(_mapping(doc.get("thresholds"), "thresholds"))
 
     return Scenario(
@@ -984,7 +986,20 @@ def _reference(raw: Any, initial_position: Vec3) -> tuple[Mapping[str, Any], Vec
     return _freeze(section), origin
 
 
-def _controller(section: dict[str, Any]) -> ControllerConfig:
+def _nominal_vehicles(plant: PlantConfig) -> tuple[Any, Any]:
+    """The nominal model of the scenario's vehicle and of the paper's, from which the
+    controller's default gains are derived (quadmj.vehicle_models), or (None, None) when the
+    files do not make a quadmj quadrotor: the pre-flight check (and ``simulate.build``) then
+    refuses them with its own one-line error before any physics; the gains stay the printed."""
+    models = importlib.import_module("quadmj.vehicle_models")
+    model_error = importlib.import_module("quadmj.plant").ModelError
+    try:
+        return models.nominal_vehicle(plant.model, plant.vehicle), models.reference_vehicle()
+    except (OSError, ValueError, model_error):
+        return None, None
+
+
+def _controller(section: dict[str, Any], plant: PlantConfig) -> ControllerConfig:
     _check_keys(section, "controller", _schema_keys(ControllerConfig))
     name = _string(_get(section, ControllerConfig, "name"), "controller.name", nonempty=True)
     gains_raw = _mapping(section.get("gains"), "controller.gains")
@@ -1003,7 +1018,12 @@ def _controller(section: dict[str, Any]) -> ControllerConfig:
             "controller.name", f"controller {name!r} could not be imported: {err}"
         ) from err
     try:
-        gains = cls.validate_gains(_thaw(gains_raw))
+        if hasattr(cls, "default_gains"):  # a Controller: defaults per vehicle, from its nominal
+            # model (the files, not the mismatch overrides)
+            vehicle, reference = _nominal_vehicles(plant)
+            gains = cls.validate_gains(_thaw(gains_raw), vehicle=vehicle, reference=reference)
+        else:  # a duck-typed class with validate_gains only
+            gains = cls.validate_gains(_thaw(gains_raw))
     except ConfigError as err:
         raise err.under("controller.gains") from None
 

@@ -267,7 +267,20 @@ class Controller:
         return self.update(meas, ref)
 
     @classmethod
-    def validate_gains(cls, gains: Mapping[str, Any] | None) -> dict[str, Any]:
+    def default_gains(cls, vehicle: VehicleParams, reference: VehicleParams) -> dict[str, Any]:
+        """The default gains for ``vehicle`` (its nominal model): :attr:`GAINS` unless a
+        controller derives them per vehicle from the vehicle :attr:`GAINS` were designed for,
+        ``reference`` (the built-ins do, from the paper's: quadmj.controllers.gains). Every
+        gain name of :attr:`GAINS` is present; a scenario's explicit gains override these."""
+        return dict(cls.GAINS)
+
+    @classmethod
+    def validate_gains(
+        cls,
+        gains: Mapping[str, Any] | None,
+        vehicle: VehicleParams | None = None,
+        reference: VehicleParams | None = None,
+    ) -> dict[str, Any]:
         """Checks user gains against :attr:`GAINS` and returns the full, resolved set.
 
         A gain default that is a tuple of n floats accepts a list of n numbers or one number
@@ -275,10 +288,19 @@ class Controller:
         default accepts one of the values listed in ``CHOICES[name]``. Numbers must be finite and,
         unless listed in ``SIGNED_GAINS``, positive (``NONNEGATIVE_GAINS``: >= 0).
 
+        Args:
+          gains: the scenario's explicit gains (they always win).
+          vehicle: the nominal model of the vehicle to fly and ``reference`` the paper's
+            (:mod:`quadmj.vehicle_models`): the gains not given are :meth:`default_gains`;
+            without both, :attr:`GAINS`.
+
         Raises:
           ConfigError: with the key relative to the gains mapping.
         """
-        out = dict(cls.GAINS)
+        if vehicle is None or reference is None:
+            out = dict(cls.GAINS)
+        else:
+            out = cls.default_gains(vehicle, reference)
         if gains is None:
             return out
         if not isinstance(gains, Mapping):

@@ -70,7 +70,7 @@ _SIGNALS = (
     ("thrust", 1),  # T = m_hat |U| [N]
     ("torque", 3),  # tau (5.6) [N m]
     ("V_p_potential", 1),  # velocity-free part of V_p (4.4 / 4.5)
-    ("V_att", 1),  # V1 + 0.5 Omega_e' I Omega_e (5.7)
+    ("V_att", 1),  # blf_weight V1 + 0.5 Omega_e' I Omega_e (5.7)
     ("barrier_margin", 2),  # 1 - |e_phi|/kb_phi, 1 - |e_theta|/kb_theta
     ("force_unsaturated", 4),  # M^-1 (T, tau) before saturation [N]
     ("saturated", 1),  # 1 when the allocation saturated
@@ -116,11 +116,21 @@ class HierarchicalBLF(Controller):
         "Lp": 2.5,  # its position level [m/s^2]
         "Ld": 2.5,  # its damping level [m/s^2]
         "gyro_compensation": True,  # cancel G_a in the torque (5.6)
+        "blf_weight": 1.0,  # weight of V1 in V_att [N m] (5.7; the paper's implicit 1)
     }
     CHOICES: ClassVar[Mapping[str, tuple[str, ...]]] = {
         "deriv": ("cf2", "dirty"),
         "yaw_ref": ("filter", "raw"),
     }
+
+    @classmethod
+    def default_gains(cls, vehicle: VehicleParams, reference: VehicleParams) -> dict[str, Any]:
+        """The printed gains time-scaled to ``vehicle`` (quadmj.controllers.gains,
+        docs/vehicles.md) from ``reference``, the vehicle they were designed for: exactly
+        :attr:`GAINS` on it."""
+        from quadmj.controllers.gains import blf_gains
+
+        return {**cls.GAINS, **blf_gains(vehicle, cls.GAINS, reference)}
 
     @classmethod
     def check_gains(cls, gains: Mapping[str, Any]) -> None:
@@ -185,6 +195,7 @@ class HierarchicalBLF(Controller):
         self._spins = tuple(-float(s) for s in vehicle.rotor_spins)
         self._b_alpha = 1 - self._a_alpha
         self._crossed = False
+        self._w1 = g["blf_weight"]  # weight of V1: multiplies beta in the torque
         self._signals: tuple[float, ...] = ()
 
     # ----------------------------------------------------------------------------------------
@@ -408,10 +419,12 @@ class HierarchicalBLF(Controller):
             )
             gx += hr * qr
             gy -= hr * pr
-        # beta = (e_phi / dp, cf e_theta / dt, (cf / ct) e_psi)
-        tx = gx + ix * ad_p - ke0 * oe_p - e_phi / dp
-        ty = gy + iy * ad_q - ke1 * oe_q - cf * e_theta / dt_
-        tz = gz + iz * ad_r - ke2 * oe_r - (cf / ct) * e_psi
+        # w1 beta, beta = (e_phi / dp, cf e_theta / dt, (cf / ct) e_psi); w1 = 1 N m (the
+        # paper's) multiplies exactly: (1.0 * x) / y is x / y bit for bit
+        w1 = self._w1
+        tx = gx + ix * ad_p - ke0 * oe_p - w1 * e_phi / dp
+        ty = gy + iy * ad_q - ke1 * oe_q - w1 * cf * e_theta / dt_
+        tz = gz + iz * ad_r - ke2 * oe_r - w1 * (cf / ct) * e_psi
         # allocation: M^-1 (T, tau) (6.1), as allocate(); the priority (6.2) when it saturates
         if self._plus:
             arm2 = self._arm2  # 2 l
@@ -545,10 +558,11 @@ class HierarchicalBLF(Controller):
             lt_ = _mapped(math.log, np.where(dt_ > 0, kbt2 / dt_, np.inf))
         ix, iy, iz = self._I
         oe_p, oe_q, oe_r = oe[:, 0], oe[:, 1], oe[:, 2]
+        w1 = self._w1  # V_att = w1 V1 + 0.5 Omega_e' I Omega_e ((w1 * 0.5) is 0.5 for w1 = 1)
         v_att = (
-            0.5 * e_psi * e_psi
-            + 0.5 * lp_
-            + (0.5 * lt_)
+            w1 * 0.5 * e_psi * e_psi
+            + w1 * 0.5 * lp_
+            + (w1 * 0.5 * lt_)
             + 0.5 * (ix * oe_p * oe_p + iy * oe_q * oe_q + iz * oe_r * oe_r)
         )
         margin = np.column_stack(

@@ -63,6 +63,15 @@ class _Lee(Controller):
         "kW": (0.6, 0.6, 0.35),  # angular-rate gain [N m s/rad]
     }
 
+    @classmethod
+    def default_gains(cls, vehicle: VehicleParams, reference: VehicleParams) -> dict[str, Any]:
+        """The printed gains time-scaled to ``vehicle`` (quadmj.controllers.gains,
+        docs/vehicles.md) from ``reference``, the vehicle they were designed for: exactly
+        :attr:`GAINS` on it."""
+        from quadmj.controllers.gains import lee_gains
+
+        return {**cls.GAINS, **lee_gains(vehicle, cls.GAINS, reference)}
+
     def __init__(
         self, vehicle: VehicleParams, gains: Mapping[str, Any], period: float, **kwargs: Any
     ):
