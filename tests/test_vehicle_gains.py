@@ -139,3 +139,8 @@ def test_every_vehicle_flies_every_controller_shortened(repo, vehicle, controlle
         out = cell(vehicle, controller, scenario, quick=3.5)
         assert out["termination"] == "completed", out
         assert out["position_error_max_m"] < 0.2, out
+
+
+def test_the_gains_tables_in_docs_are_current(repo):
+    script = runpy.run_path(str(repo / "docs" / "make_gains_table.py"))
+    assert script["main"](["--check"]) == 0, "run python docs/make_gains_table.py --write"
