@@ -29,12 +29,17 @@ COLUMNS = "paper,paper_bounded,lee_oracle,lee_estimated,lee_ins"
 """The bench columns run per vehicle: the seed paper's controller (as printed: its defaults for
 the vehicle), its bounded-level form and the three Lee baselines; the attitude-oracle ablation
 and the paper-vehicle-tuned ``lee_oracle_stiff`` gains are left out."""
-SKIP = ("yaw_drift_120s",)
-"""Left out: a two-minute heading-drift run (the estimator's, not the controller's property)."""
+SCENARIOS = (
+    "circle", "figure8", "step_x", "hover_yaw", "helix", "circle_brisk", "figure8_brisk",
+    "roll_0p2", "wind_1n", "gusts", "mass_plus20", "noise_mocap",
+)  # fmt: skip
+"""The scenarios run per vehicle: every shipped trajectory, and one of each disturbance kind
+(initial attitude error, steady wind, gusts, model mismatch, position noise); ``--scenarios all``
+runs every bundled scenario."""
 
 
-def scenario_files(vehicle: str, out: Path) -> list[Path]:
-    """Each bundled scenario with ``plant.vehicle`` set, written into ``out``."""
+def scenario_files(vehicle: str, out: Path, names: Sequence[str] | None) -> list[Path]:
+    """The bundled scenarios ``names`` (None: all) with ``plant.vehicle`` set, into ``out``."""
     import yaml
 
     from quadmj._yaml import parse_yaml
@@ -42,7 +47,7 @@ def scenario_files(vehicle: str, out: Path) -> list[Path]:
 
     paths = []
     for name, path in sorted(bundled_scenarios().items()):
-        if name in SKIP:
+        if names is not None and name not in names:
             continue
         doc = parse_yaml(path.read_text())
         doc.setdefault("plant", {})["vehicle"] = vehicle
@@ -61,11 +66,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--controllers", default=COLUMNS)
     parser.add_argument("--jobs", default="1")
     parser.add_argument("--quick", default=None, help="cap durations at S seconds")
+    parser.add_argument("--scenarios", default=",".join(SCENARIOS), help="names, or 'all'")
     args = parser.parse_args(argv)
     status = 0
     for vehicle in args.vehicles.split(","):
         with tempfile.TemporaryDirectory() as tmp:
-            scenario_files(vehicle, Path(tmp))
+            names = None if args.scenarios == "all" else args.scenarios.split(",")
+            scenario_files(vehicle, Path(tmp), names)
             cmd = [sys.executable, "-m", "quadmj.bench", "--scenarios", tmp, "--controllers",
                    args.controllers, "--out", str(RESULTS / vehicle), "--no-plots", "--quiet",
                    "--jobs", args.jobs]  # fmt: skip

@@ -22,6 +22,12 @@ spec, and why:
   |G_a| < 1e-3 N m) instead of a second allocation pass: it halves the allocation cost.
 * The yaw prefilter input is unwrapped onto the branch nearest its state (a heading reference
   that wraps at +-pi would otherwise command a full turn).
+* V_att (5.7) adds the dimensionless barrier function V1 to a rotational energy: the paper
+  weights V1 by an implicit 1 N m, which is the coupling term beta's scale in the torque (5.6).
+  ``blf_weight`` makes that weight a gain (default 1 N m: the paper's, bit for bit); the torque
+  uses -blf_weight beta and V_att = blf_weight V1 + 0.5 Omega_e' I Omega_e, for which 5.7 holds
+  as written. On another vehicle the default weight scales with its inertia and time scale
+  (quadmj.controllers.gains), like every other default gain.
 * V_p (4.4) needs the true velocity error, which this controller cannot know. It reports the
   velocity-free part ``V_p_potential`` = sum kp ln cosh(e) + (kd/B) ln cosh(v) (bounded-level
   form: its own potential), and the run adds 0.5 |e_dot|^2 from ground truth for the recording.
