@@ -23,6 +23,7 @@ same floating-point operations as ever, so that every shipped result stays bit-i
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from functools import partial
 from typing import TYPE_CHECKING
@@ -166,25 +167,31 @@ class Allocator:
         self._t_lo = max(self.f_min / ui for ui in u)
         self._t_hi = min(self.f_max / ui for ui in u)
 
-    def __call__(self, thrust: float, tau_x: float, tau_y: float, tau_z: float):
+    def __call__(
+        self, thrust: float, tau_x: float, tau_y: float, tau_z: float
+    ) -> tuple[Forces, Forces, bool]:
         """(forces, unsaturated, saturated), as :func:`allocate`."""
-        u, cx, cy, cz = self._cols
+        (u1, u2, u3, u4), (x1, x2, x3, x4), (y1, y2, y3, y4), (z1, z2, z3, z4) = self._cols
         f_min, f_max = self.f_min, self.f_max
-        xy = tuple(tau_x * a + tau_y * b for a, b in zip(cx, cy, strict=True))
-        z = tuple(tau_z * c for c in cz)
-        raw = tuple(thrust * ui + x + w for ui, x, w in zip(u, xy, z, strict=True))
+        xy: Forces = (tau_x * x1 + tau_y * y1, tau_x * x2 + tau_y * y2,
+                      tau_x * x3 + tau_y * y3, tau_x * x4 + tau_y * y4)  # fmt: skip
+        z: Forces = (tau_z * z1, tau_z * z2, tau_z * z3, tau_z * z4)
+        raw: Forces = (thrust * u1 + xy[0] + z[0], thrust * u2 + xy[1] + z[1],
+                       thrust * u3 + xy[2] + z[2], thrust * u4 + xy[3] + z[3])  # fmt: skip
         if min(raw) >= f_min and max(raw) <= f_max:
             return raw, raw, False
-        t = min(max(thrust, self._t_lo), self._t_hi)
-        a = tuple(t * ui for ui in u)
-        base = tuple(ai + x for ai, x in zip(a, xy, strict=True))
-        if min(base) >= f_min and max(base) <= f_max:
-            s = _max_scale(base, z, f_min, f_max)  # type: ignore[arg-type]
-            f = tuple(b + s * d for b, d in zip(base, z, strict=True))
-        else:
-            s = _max_scale(a, xy, f_min, f_max)  # type: ignore[arg-type]
-            f = tuple(ai + s * d for ai, d in zip(a, xy, strict=True))
-        out = tuple(min(max(x, f_min), f_max) for x in f)
+        t = min(max(thrust, self._t_lo), self._t_hi)  # 1. thrust first
+        a: Forces = (t * u1, t * u2, t * u3, t * u4)
+        base: Forces = (a[0] + xy[0], a[1] + xy[1], a[2] + xy[2], a[3] + xy[3])
+        if min(base) >= f_min and max(base) <= f_max:  # 2. tilt fits: as much yaw as fits
+            s = _max_scale(base, z, f_min, f_max)
+            f = (base[0] + s * z[0], base[1] + s * z[1], base[2] + s * z[2], base[3] + s * z[3])
+        else:  # 3. no yaw, as much tilt as fits, in its direction
+            s = _max_scale(a, xy, f_min, f_max)
+            f = (a[0] + s * xy[0], a[1] + s * xy[1], a[2] + s * xy[2], a[3] + s * xy[3])
+        lo, hi = f_min, f_max  # 4. final safety clip
+        out: Forces = (min(max(f[0], lo), hi), min(max(f[1], lo), hi),
+                       min(max(f[2], lo), hi), min(max(f[3], lo), hi))  # fmt: skip
         return out, raw, True
 
 
@@ -203,3 +210,28 @@ def allocator(vehicle: VehicleParams) -> AllocateFn:
             f_max=vehicle.force_max,
         )
     return Allocator(mixing(vehicle), vehicle.force_min, vehicle.force_max)
+
+
+def torque_limits(
+    vehicle: VehicleParams, thrust: float | None = None
+) -> tuple[float, float, float]:
+    """The largest |tau_x|, |tau_y|, |tau_z| [N m] the rotors can give alone at a collective.
+
+    For each axis j: the largest s >= 0 with f_min <= T u + s M^-1 e_j <= f_max and with
+    -s as well (u = M^-1 e1), the other torques zero. At hover (``thrust`` None: m g) on the
+    paper's vehicle these are CONTROL_SPEC 2.1's l T/2 = 1.22 N m and (c/k) T = 1.50 N m: the
+    torque authority a vehicle's gains must respect.
+    """
+    t = vehicle.mass * vehicle.gravity if thrust is None else float(thrust)
+    inv = np.linalg.inv(mixing(vehicle))
+    base = t * inv[:, 0]
+    lo, hi = vehicle.force_min, vehicle.force_max
+    out = []
+    for j in (1, 2, 3):
+        col = inv[:, j]
+        s = math.inf
+        for a, b in zip(base, col, strict=True):
+            if b != 0.0:  # both signs of the torque: |b| s within the room on either side
+                s = min(s, (hi - a) / abs(b), (a - lo) / abs(b))
+        out.append(max(s, 0.0))
+    return out[0], out[1], out[2]
