@@ -78,35 +78,23 @@ class Authority:
 
 
 def authority(vehicle: VehicleParams) -> Authority:
-    """The vehicle's :class:`Authority`, from its own mixing matrix (any layout).
+    """The vehicle's :class:`Authority`, from its own mixing matrix (any layout): the angular
+    authority is :func:`quadmj.allocation.torque_limits` at hover over the inertia (for the
+    paper's "+": l T / 2 about x and y, (c/k) T about z, CONTROL_SPEC 2.1)."""
+    from quadmj.allocation import torque_limits  # allocation imports this package's base
 
-    About each body axis the rotor forces move along d = M^-1 e_axis from the hover forces
-    f_h = M^-1 (m g, 0, 0, 0) until the first rotor reaches a limit, in either direction; the
-    torque there is tau_max (for the paper's "+": l T / 2 about x and y, (c/k) T about z).
-    """
-    from quadmj.allocation import mixing  # allocation imports this package's base
-
-    inv = np.linalg.inv(mixing(vehicle))
     weight = vehicle.mass * vehicle.gravity
-    hover = inv[:, 0] * weight
-    f_min, f_max = vehicle.force_min, vehicle.force_max
-    angular = []
-    for axis in (1, 2, 3):
-        d = inv[:, axis]
-        reach = math.inf
-        for sign in (1.0, -1.0):
-            for f, di in zip(hover.tolist(), (sign * d).tolist(), strict=True):
-                if di > 0.0:
-                    reach = min(reach, (f_max - f) / di)
-                elif di < 0.0:
-                    reach = min(reach, (f_min - f) / di)
-        angular.append(reach / vehicle.inertia[axis - 1])
+    tau = torque_limits(vehicle)
     n = len(vehicle.rotor_positions)
     return Authority(
-        thrust_to_weight=n * f_max / weight,
-        climb=n * f_max / vehicle.mass - vehicle.gravity,
-        descent=vehicle.gravity - n * f_min / vehicle.mass,
-        angular=(angular[0], angular[1], angular[2]),
+        thrust_to_weight=n * vehicle.force_max / weight,
+        climb=n * vehicle.force_max / vehicle.mass - vehicle.gravity,
+        descent=vehicle.gravity - n * vehicle.force_min / vehicle.mass,
+        angular=(
+            tau[0] / vehicle.inertia[0],
+            tau[1] / vehicle.inertia[1],
+            tau[2] / vehicle.inertia[2],
+        ),
         motor_time_constant=vehicle.motor_time_constant,
     )
 
