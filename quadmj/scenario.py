@@ -994,9 +994,17 @@ def _nominal_vehicles(plant: PlantConfig) -> tuple[Any, Any]:
     models = importlib.import_module("quadmj.vehicle_models")
     model_error = importlib.import_module("quadmj.plant").ModelError
     try:
-        return models.nominal_vehicle(plant.model, plant.vehicle), models.reference_vehicle()
+        vehicle = models.nominal_vehicle(plant.model, plant.vehicle)
+        reference = models.reference_vehicle()
     except (OSError, ValueError, model_error):
         return None, None
+    if vehicle.thrust_to_weight <= 1.0:  # no default gains (nor any flight) without hover
+        raise ConfigError(
+            "plant.vehicle" if plant.vehicle is not None else "plant.model",
+            f"the vehicle cannot hover: its largest collective thrust is "
+            f"{vehicle.thrust_to_weight:.3g} times its weight (the rotor speed range)",
+        )
+    return vehicle, reference
 
 
 def _controller(section: dict[str, Any], plant: PlantConfig) -> ControllerConfig:
@@ -1017,12 +1025,14 @@ def _controller(section: dict[str, Any], plant: PlantConfig) -> ControllerConfig
         raise ConfigError(
             "controller.name", f"controller {name!r} could not be imported: {err}"
         ) from err
+    # a Controller: defaults per vehicle, from its nominal model (the files, not the mismatch
+    # overrides); a duck-typed class with validate_gains only: its own defaults
+    derives = hasattr(cls, "default_gains")
+    vehicle, reference = _nominal_vehicles(plant) if derives else (None, None)
     try:
-        if hasattr(cls, "default_gains"):  # a Controller: defaults per vehicle, from its nominal
-            # model (the files, not the mismatch overrides)
-            vehicle, reference = _nominal_vehicles(plant)
+        if derives:
             gains = cls.validate_gains(_thaw(gains_raw), vehicle=vehicle, reference=reference)
-        else:  # a duck-typed class with validate_gains only
+        else:
             gains = cls.validate_gains(_thaw(gains_raw))
     except ConfigError as err:
         raise err.under("controller.gains") from None

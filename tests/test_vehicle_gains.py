@@ -144,3 +144,16 @@ def test_every_vehicle_flies_every_controller_shortened(repo, vehicle, controlle
 def test_the_gains_tables_in_docs_are_current(repo):
     script = runpy.run_path(str(repo / "docs" / "make_gains_table.py"))
     assert script["main"](["--check"]) == 0, "run python docs/make_gains_table.py --write"
+
+
+def test_a_vehicle_that_cannot_hover_is_refused_in_one_line(tmp_path):
+    import re
+
+    from quadmj.errors import ConfigError
+
+    src = bundled_vehicles()["crazyflie"].read_text().replace('data="0 2500"', 'data="0 1100"')
+    src = re.sub(r'ctrlrange="0 [0-9.e-]+"', f'ctrlrange="0 {2.3e-8 * 1100**2!r}"', src)
+    weak = tmp_path / "weak.xml"
+    weak.write_text(src)
+    with pytest.raises(ConfigError, match=r"plant\.vehicle: the vehicle cannot hover: .* 0\.42 "):
+        load_scenario(bundled_scenarios()["step_x"], [f"plant.vehicle={weak}"])
