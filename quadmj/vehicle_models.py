@@ -26,10 +26,9 @@ def _stamp(path: Path | None) -> tuple[str, int, int] | None:
 
 @functools.lru_cache(maxsize=32)
 def _nominal(model: tuple[str, int, int], vehicle: tuple[str, int, int] | None) -> VehicleParams:
-    from quadmj.plant import compile_spec, load_spec, vehicle_params
+    from quadmj.plant import load_model, vehicle_params
 
-    spec = load_spec(model[0], None if vehicle is None else vehicle[0])
-    return vehicle_params(compile_spec(spec))
+    return vehicle_params(load_model(model[0], None if vehicle is None else vehicle[0]))
 
 
 def nominal_vehicle(model: Path, vehicle: Path | None) -> VehicleParams:
