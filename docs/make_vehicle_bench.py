@@ -67,6 +67,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--jobs", default="1")
     parser.add_argument("--quick", default=None, help="cap durations at S seconds")
     parser.add_argument("--scenarios", default=",".join(SCENARIOS), help="names, or 'all'")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="one directory per vehicle")
     args = parser.parse_args(argv)
     status = 0
     for vehicle in args.vehicles.split(","):
@@ -74,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             names = None if args.scenarios == "all" else args.scenarios.split(",")
             scenario_files(vehicle, Path(tmp), names)
             cmd = [sys.executable, "-m", "quadmj.bench", "--scenarios", tmp, "--controllers",
-                   args.controllers, "--out", str(RESULTS / vehicle), "--no-plots", "--quiet",
+                   args.controllers, "--out", str(args.out / vehicle), "--no-plots", "--quiet",
                    "--jobs", args.jobs]  # fmt: skip
             if args.quick:
                 cmd += ["--quick", args.quick]
