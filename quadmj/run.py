@@ -52,6 +52,9 @@ def summary_table(results: Sequence) -> str:
     lines.append("-" * len(lines[0]))
     for r in results:
         name = r.scenario.name
+        if getattr(r, "runs", None) is not None:  # a verdict over seeds (quadmj.verdicts)
+            lines.extend(_seeds_rows(r))
+            continue
         lines.append(
             f"{name:<24} {'termination':<32} {r.termination.value:>28} {'completed':>22}  "
             f"{'FAIL' if r.termination.early else 'ok'}"
@@ -67,6 +70,35 @@ def summary_table(results: Sequence) -> str:
                 lines.append(f"{name:<24} {key:<32} {_fmt(r.metrics.get(key)):>28} {'':>22}  info")
         lines.append(f"{name:<24} {'=> ' + ('PASS' if r.passed else 'FAIL'):<32} {r.message:>28}")
     return "\n".join(lines)
+
+
+def _seeds_rows(r) -> list[str]:
+    """The table rows of a verdict over seeds: the success rate, each statistic, each seed."""
+    name, stats = r.scenario.name, r.statistics
+    lo, hi = r.interval
+    rate = f"{r.passes}/{r.n} = {r.success_rate:.2f} [{lo:.2f}, {hi:.2f}]"
+    lines = [
+        f"{name:<24} {'success rate (seeds 0..' + str(r.n - 1) + ')':<32} {rate:>28} "
+        f"{'>= ' + _fmt(stats.success_rate):>22}  {'ok' if r.rate_passed else 'FAIL'}"
+    ]
+    for c in r.checks:
+        op = ">=" if c["bound"] == "min" else "<="
+        label = f"{c['metric']} {c['statistic']}"
+        lines.append(
+            f"{name:<24} {label:<32} {_fmt(c['value']):>28} "
+            f"{op + ' ' + _fmt(c['limit']):>22}  {'ok' if c['passed'] else 'FAIL'}"
+        )
+    judged = list(dict.fromkeys([*r.scenario.thresholds, *stats.thresholds]))
+    for run in r.runs:
+        values = " ".join(f"{k}={_fmt(run.metrics.get(k))}" for k in judged)
+        what = run.termination if run.termination != "completed" else ""
+        what = what or ", ".join(v["metric"] for v in run.violations) or "completed"
+        lines.append(
+            f"{name:<24} {'seed ' + str(run.seed):<32} {what[:28]:>28} {'':>22}  "
+            f"{'ok' if run.passed else 'FAIL'}  {values}"
+        )
+    lines.append(f"{name:<24} {'=> ' + ('PASS' if r.passed else 'FAIL'):<32} {r.message}")
+    return lines
 
 
 def _scenario_files(target: Path) -> list[Path]:
@@ -145,10 +177,33 @@ def _simulate(
     out: Path | None = None,
     interrupt=None,
     live=None,
+    document=None,
 ):
     """Runs a scenario without keeping its episode; with ``out``, streams the ``.rrd`` and moves
     both outputs into place at the end (nothing is written when the run fails or is stopped);
-    with ``live`` also to a Rerun viewer as it goes (--spawn / --connect)."""
+    with ``live`` also to a Rerun viewer as it goes (--spawn / --connect). ``document``: what to
+    write as ``metrics.json`` given the result (default ``Result.to_json``).
+
+    A scenario with ``statistics`` runs on its seeds 0..N-1 and returns one
+    :class:`quadmj.verdicts.SeedsResult`; only its primary seed is recorded (quadmj.verdicts).
+    """
+    if getattr(scenario, "statistics", None) is not None:
+        from quadmj.verdicts import run_seeds
+
+        def run_seed(single, document):
+            record = document is not None  # the primary seed: recorded, its document the verdict
+            return _simulate(
+                single,
+                source,
+                overrides,
+                progress if record else False,
+                out=out if record else None,
+                interrupt=interrupt,
+                live=live if record else None,
+                document=document,
+            )
+
+        return run_seeds(scenario, run_seed, interrupt)
     from quadmj.outputs import RunInterrupted, RunOutputs
     from quadmj.plant import ModelError
     from quadmj.simulate import run
@@ -168,7 +223,7 @@ def _simulate(
             )
             if interrupt is not None and (signum := interrupt()):
                 raise RunInterrupted(signum, result.metrics.get("simulated_time_s"))
-            outputs.commit(result.to_json())
+            outputs.commit(result.to_json() if document is None else document(result))
         return result
     except (InitialStateError, ConfigError, ModelError) as exc:
         raise _input_error(exc, source, overrides) from exc
@@ -245,6 +300,21 @@ def build_parser() -> argparse.ArgumentParser:
         " a gRPC URL, HOST:PORT or a port (default rerun+http://127.0.0.1:9876/proxy); the .rrd"
         " is still written",
     )
+    p.add_argument(
+        "--summary-md",
+        type=Path,
+        metavar="FILE",
+        default=None,
+        help="append a Markdown job summary (pass/fail table, worst margins, recordings) to FILE,"
+        " e.g. $GITHUB_STEP_SUMMARY (quadmj.reports)",
+    )
+    p.add_argument(
+        "--junit",
+        type=Path,
+        metavar="FILE",
+        default=None,
+        help="write a JUnit XML report to FILE: one testcase per scenario (quadmj.reports)",
+    )
     p.add_argument("--version", action="version", version=f"quadmj {__version__}")
     _cli.add_debug_flag(p)
     return p
@@ -256,11 +326,14 @@ class _Batch:
     def __init__(self, debug: bool):
         self.debug = debug
         self.codes: dict[str, int] = {}
+        self.errors: dict[str, str] = {}  # the one line of each failure (for --junit, --summary-md)
 
     def fail(self, name: str, exc: BaseException, context: str = "") -> None:
         if isinstance(exc, KeyboardInterrupt) or isinstance(getattr(exc, "exit_code", None), int):
             raise exc  # an interruption stops the batch (and is reported once, by the main)
         self.codes[name] = _cli.report(exc, debug=self.debug, context=context)
+        code, line = _cli.classify(exc)
+        self.errors[name] = f"{context}: {line}" if context and code != _cli.EXIT_USAGE else line
 
     def done(self, name: str, code: int) -> None:
         self.codes[name] = code
@@ -280,6 +353,22 @@ def _duplicate_names(loaded: Sequence[tuple[Path, object]]) -> list[str]:
         for name, files in by_name.items()
         if len(files) > 1
     ]
+
+
+def _write_reports(args, files: Sequence[Path], ran: dict, batch: _Batch, out) -> None:
+    """--summary-md and --junit: one row per scenario file, in the order given."""
+    from quadmj.reports import error_verdict, junit_xml, markdown_summary, verdict_of, write_text
+
+    verdicts = []
+    for path in files:
+        if path.name in ran:
+            verdicts.append(verdict_of(ran[path.name], str(path), out))
+        elif path.name in batch.errors:
+            verdicts.append(error_verdict(path.stem, str(path), batch.errors[path.name]))
+    if args.summary_md is not None:
+        write_text(args.summary_md, markdown_summary(verdicts), append=True)
+    if args.junit is not None:
+        write_text(args.junit, junit_xml(verdicts))
 
 
 @_cli.command("")
@@ -356,6 +445,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from quadmj.outputs import stop_signals
 
     results = []
+    ran: dict[str, object] = {}  # file name -> result (for the reports)
     with stop_signals() as stop:
         for path, sc in ready:
             try:
@@ -369,8 +459,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 batch.fail(path.name, exc, context=path.name)
                 continue
             results.append(result)
+            ran[path.name] = result
             batch.done(path.name, result.exit_code)
-            if result.termination.early:
+            if getattr(result, "runs", None) is None and result.termination.early:
                 print(f"{path.name}: stopped early: {result.message}", file=sys.stderr)
 
     if results:
@@ -381,6 +472,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(summary_table(results))
             if out is not None:
                 print(f"\nwrote {len(results)} recording(s) and metrics to {out}/")
+    if args.summary_md is not None or args.junit is not None:
+        _write_reports(args, files, ran, batch, out)
     if len(files) > 1:
         failed = [f"{name} ({code})" for name, code in batch.codes.items() if code >= 2]
         skipped = len(files) - len(batch.codes)

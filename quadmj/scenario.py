@@ -50,6 +50,7 @@ from quadmj.errors import ConfigError
 from quadmj.estimation import ALIGNMENTS, EstimatorSettings
 from quadmj.resources import default_scene
 from quadmj.types import Vec3
+from quadmj.verdicts import Statistics, parse_statistics
 
 __all__ = [
     "CONTROLLER_MODELS",
@@ -262,6 +263,8 @@ class Scenario:
       controller: controller name, validated gains and oracle channels.
       termination: early-stop rules.
       thresholds: metric name -> limit (a float, or a tuple for vector metrics), read-only.
+      statistics: judge the scenario over seeds 0..N-1 (:class:`quadmj.verdicts.Statistics`);
+        None (default): one run, of ``seed``.
       source_path: the scenario file (not compared by ``==``).
     """
 
@@ -283,6 +286,7 @@ class Scenario:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     termination: TerminationConfig = field(default_factory=TerminationConfig)
     thresholds: Mapping[str, float | tuple[float, ...]] = field(default_factory=_empty_mapping)
+    statistics: Statistics | None = None
     source_path: Path = field(compare=False, metadata=_DERIVED)
 
     def to_dict(self) -> dict[str, Any]:
@@ -300,6 +304,8 @@ class Scenario:
             if f.metadata.get("derived"):
                 continue
             value = getattr(self, f.name)
+            if f.name == "statistics" and value is None:
+                continue  # absent, as in the files that predate it (keeps sweep run keys)
             if f.name == "reference":
                 out[f.name] = {**_thaw(value), "origin": list(self.reference_origin)}
             else:
@@ -725,6 +731,7 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
     reference, origin = _reference(doc.get("reference"), initial.position)
     controller = _controller(_mapping(doc.get("controller"), "controller"))
     thresholds = _thresholds(_mapping(doc.get("thresholds"), "thresholds"))
+    statistics = _statistics(doc.get("statistics"))
 
     return Scenario(
         name=name,
@@ -745,6 +752,7 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
         controller=controller,
         termination=termination,
         thresholds=thresholds,
+        statistics=statistics,
         source_path=(base_dir / source).resolve(),
     )
 
@@ -1042,3 +1050,10 @@ def _thresholds(section: dict[str, Any]) -> Mapping[str, float | tuple[float, ..
         else:
             raise _expected(key, "a number or a list of numbers", limit)
     return MappingProxyType(out)
+
+
+def _statistics(section: Any) -> Statistics | None:
+    if section is None:
+        return None
+    known = importlib.import_module("quadmj.metrics").KNOWN_METRICS
+    return parse_statistics(section, known)

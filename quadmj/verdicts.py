@@ -1,0 +1,437 @@
+"""Verdicts over seeds: a scenario judged on its seeds 0..N-1 as one verdict.
+
+A scenario with a ``statistics`` section (docs/scenarios.md)::
+
+    statistics:
+      seeds: 20               # judged on seeds 0..19, one run each (deterministic)
+      success_rate: 0.9       # at least 90 % of the seeds meet every threshold and complete
+      thresholds:             # limits on a statistic of a metric across the seeds
+        position_error_max_m: {p95: 0.0008, median: 0.0006}
+
+is run once per seed ``0..N-1`` (the scenario with ``seed: i``, everything else unchanged). Each
+seed *passes* as a single run would: it completes and meets every entry of ``thresholds``. The
+verdict passes when the share of passing seeds is at least ``success_rate`` **and** every
+statistic threshold holds. The success rate is reported with its Wilson 95 % interval; the
+verdict compares the observed share (not a bound of the interval) with ``success_rate``, so it
+is exactly "k of N seeds passed", reproducible run after run.
+
+Statistics: ``median``, ``mean``, ``min``, ``max`` and ``pNN`` (the NN-th percentile, ``0 < NN <
+100``, e.g. ``p95`` or ``p99.5``; numpy's default linear interpolation). A limit is an upper
+bound, except for the metrics of :data:`quadmj.metrics.LOWER_BOUND_METRICS`, as for ordinary
+thresholds; a vector metric takes a list (one limit per component) or one number for all. A
+statistic over a seed whose value is missing (null, e.g. a run that never settled) is undefined,
+and an undefined statistic fails its threshold.
+
+The scenario's own ``seed`` is the *primary* seed: its run is the one recorded (``.rrd``) and
+its metrics are the top-level ``metrics`` of ``metrics.json`` (so stored baselines of the
+primary seed stay comparable); if it is not among 0..N-1 it runs once more, uncounted. The
+document gains a ``statistics`` object with the per-seed values and the statistics
+(:meth:`SeedsResult.to_json`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+from quadmj import _checks
+from quadmj.errors import ConfigError
+
+__all__ = [
+    "STATISTICS",
+    "SeedRun",
+    "SeedsResult",
+    "Statistics",
+    "judge",
+    "parse_statistics",
+    "run_seeds",
+    "statistic",
+]
+
+STATISTICS = ("median", "mean", "min", "max", "pNN")
+"""The statistics a ``statistics.thresholds`` entry may name (``pNN``: a percentile)."""
+
+_PERCENTILE = re.compile(r"^p(\d+(?:\.\d+)?)$")
+_SEEDS_MAX = 10_000
+
+
+def _empty() -> Mapping[str, Any]:
+    return MappingProxyType({})
+
+
+@dataclass(frozen=True, slots=True)
+class Statistics:
+    """The ``statistics`` section of a scenario.
+
+    Attributes:
+      seeds: N, the number of seeds judged (0..N-1), >= 1.
+      success_rate: the share of seeds that must pass, in [0, 1] (default 1: every seed).
+      thresholds: metric -> statistic -> limit (a float, or a tuple for a vector metric).
+    """
+
+    seeds: int
+    success_rate: float = 1.0
+    thresholds: Mapping[str, Mapping[str, float | tuple[float, ...]]] = field(
+        default_factory=_empty
+    )
+
+
+def _statistic_name(name: Any, key: str) -> str:
+    if isinstance(name, str):
+        if name in ("median", "mean", "min", "max"):
+            return name
+        m = _PERCENTILE.match(name)
+        if m and 0.0 < float(m.group(1)) < 100.0:
+            return name
+    raise ConfigError(
+        key,
+        "unknown statistic; expected median, mean, min, max or pNN (a percentile, 0 < NN < 100)",
+    )
+
+
+def parse_statistics(section: Any, known_metrics: Sequence[str] | frozenset[str]) -> Statistics:
+    """Validates a ``statistics`` mapping (keys are reported under ``statistics.``).
+
+    Raises:
+      ConfigError: seeds not an integer >= 1, success_rate outside [0, 1], an unknown key,
+        metric or statistic, or a limit that is not a number or a list of numbers.
+    """
+    prefix = "statistics"
+    sec = _checks.mapping(section, prefix)
+    _checks.check_keys(sec, prefix, ("seeds", "success_rate", "thresholds"))
+    if "seeds" not in sec:
+        raise _checks.missing(f"{prefix}.seeds", "an integer >= 1 (seeds 0..N-1 are judged)")
+    seeds = _checks.integer(sec["seeds"], f"{prefix}.seeds", lo=1)
+    if seeds > _SEEDS_MAX:
+        raise _checks.expected(f"{prefix}.seeds", f"an integer in [1, {_SEEDS_MAX}]", seeds)
+    rate = sec.get("success_rate", 1.0)
+    rate = _checks.number(rate, f"{prefix}.success_rate", lo=0.0, hi=1.0)
+    thresholds: dict[str, Mapping[str, float | tuple[float, ...]]] = {}
+    for metric, stats in _checks.mapping(sec.get("thresholds"), f"{prefix}.thresholds").items():
+        mkey = _checks.join(f"{prefix}.thresholds", metric)
+        if metric not in known_metrics:
+            raise ConfigError(
+                mkey, f"unknown metric; valid metrics: {', '.join(sorted(known_metrics))}"
+            )
+        stats = _checks.mapping(stats, mkey)
+        if not stats:
+            raise _checks.expected(mkey, "a mapping of statistic -> limit, e.g. {p95: 0.01}", stats)
+        limits: dict[str, float | tuple[float, ...]] = {}
+        for name, limit in stats.items():
+            skey = _checks.join(mkey, name)
+            name = _statistic_name(name, skey)
+            if _checks.is_number(limit):
+                limits[name] = float(limit)
+            elif (
+                isinstance(limit, list | tuple)
+                and limit
+                and all(_checks.is_number(v) for v in limit)
+            ):
+                limits[name] = tuple(float(v) for v in limit)
+            else:
+                raise _checks.expected(skey, "a number or a list of numbers", limit)
+        thresholds[str(metric)] = MappingProxyType(limits)
+    return Statistics(seeds=seeds, success_rate=rate, thresholds=MappingProxyType(thresholds))
+
+
+# --------------------------------------------------------------------------------------------
+# The statistics themselves
+# --------------------------------------------------------------------------------------------
+
+
+def statistic(name: str, values: Sequence[float]) -> float:
+    """``median``, ``mean``, ``min``, ``max`` or ``pNN`` of a non-empty sequence of numbers."""
+    import numpy as np
+
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        raise ValueError("a statistic of no values")
+    if name == "median":
+        return float(np.median(v))
+    if name == "mean":
+        return float(np.mean(v))
+    if name == "min":
+        return float(np.min(v))
+    if name == "max":
+        return float(np.max(v))
+    m = _PERCENTILE.match(name)
+    if m is None:
+        raise ValueError(f"unknown statistic {name!r}")
+    return float(np.percentile(v, float(m.group(1))))
+
+
+def _is_value(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _statistic_of(name: str, values: Sequence[Any], width: int | None) -> Any:
+    """The statistic of per-seed values (numbers, or lists of ``width`` numbers); None when a
+    seed's value is missing or of the wrong kind."""
+    if width is None:
+        if not values or not all(_is_value(v) for v in values):
+            return None
+        return statistic(name, values)
+    if not all(isinstance(v, list | tuple) and len(v) == width for v in values):
+        return None
+    out = []
+    for i in range(width):
+        column = [v[i] for v in values]
+        out.append(statistic(name, column) if all(_is_value(x) for x in column) else None)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# One verdict over the seeds
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SeedRun:
+    """The outcome of one seed: whether it passed, its termination and its metrics."""
+
+    seed: int
+    passed: bool
+    termination: str
+    message: str
+    metrics: Mapping[str, Any]
+    violations: Sequence[Mapping[str, Any]] = ()
+    wall_s: float = 0.0
+
+    @classmethod
+    def of(cls, result: Any) -> SeedRun:
+        return cls(
+            seed=result.scenario.seed,
+            passed=bool(result.passed),
+            termination=result.termination.value,
+            message=result.message,
+            metrics=dict(result.metrics),
+            violations=list(result.violations),
+            wall_s=float(getattr(result, "wall_s", 0.0)),
+        )
+
+
+def _check(metric: str, stat: str, values: Sequence[Any], limit: Any) -> dict[str, Any]:
+    from quadmj.metrics import LOWER_BOUND_METRICS
+
+    lower = metric in LOWER_BOUND_METRICS
+    width = None
+    if isinstance(limit, tuple):
+        width = len(limit)
+    elif values and isinstance(values[0], list | tuple):  # one number for every component
+        width = len(values[0])
+    value = _statistic_of(stat, values, width)
+    limits = list(limit) if isinstance(limit, tuple) else limit
+    if width is None:
+        ok = value is not None and (value >= limit if lower else value <= limit)
+    else:
+        lims = limits if isinstance(limits, list) else [limits] * width
+        ok = (
+            isinstance(value, list)
+            and len(lims) == width
+            and all(
+                v is not None and (v >= lim if lower else v <= lim)
+                for v, lim in zip(value, lims, strict=True)
+            )
+        )
+    return {
+        "metric": metric,
+        "statistic": stat,
+        "value": value,
+        "limit": limits,
+        "bound": "min" if lower else "max",
+        "passed": bool(ok),
+    }
+
+
+def judge(statistics: Statistics, runs: Sequence[SeedRun]) -> tuple[list[dict[str, Any]], int]:
+    """The statistic checks over ``runs`` and the number of passing seeds."""
+    checks = []
+    for metric, stats in statistics.thresholds.items():
+        values = [r.metrics.get(metric) for r in runs]
+        for stat, limit in stats.items():
+            checks.append(_check(metric, stat, values, limit))
+    return checks, sum(r.passed for r in runs)
+
+
+def _wilson(k: int, n: int) -> tuple[float, float]:
+    from quadmj.sweep import wilson  # lazy: quadmj.sweep imports the run machinery
+
+    interval = wilson(k, n)
+    assert interval is not None  # n >= 1 always
+    return interval
+
+
+@dataclass
+class SeedsResult:
+    """The verdict of a ``statistics`` scenario over its seeds 0..N-1.
+
+    Attributes:
+      scenario: the scenario (its ``seed`` is the primary seed).
+      primary: the full :class:`quadmj.simulate.Result` of the primary seed (recorded).
+      runs: one :class:`SeedRun` per seed 0..N-1.
+      checks: the statistic checks (metric, statistic, value, limit, bound, passed).
+      passes: how many seeds passed.
+    """
+
+    scenario: Any
+    primary: Any
+    runs: list[SeedRun]
+    checks: list[dict[str, Any]]
+    passes: int
+
+    @property
+    def statistics(self) -> Statistics:
+        stats = self.scenario.statistics
+        assert stats is not None
+        return stats
+
+    @property
+    def n(self) -> int:
+        return len(self.runs)
+
+    @property
+    def success_rate(self) -> float:
+        return self.passes / self.n
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        return _wilson(self.passes, self.n)
+
+    @property
+    def rate_passed(self) -> bool:
+        # k / N >= p, compared as integers where possible (0.7 * 10 is 7.000000000000001)
+        return self.passes >= self.statistics.success_rate * self.n - 1e-9
+
+    @property
+    def violations(self) -> list[dict[str, Any]]:
+        return [c for c in self.checks if not c["passed"]]
+
+    @property
+    def passed(self) -> bool:
+        return self.rate_passed and not self.violations
+
+    @property
+    def exit_code(self) -> int:
+        return 0 if self.passed else 1
+
+    # What a single run's Result offers, for the table and the reports.
+    @property
+    def metrics(self) -> dict[str, Any]:
+        return self.primary.metrics
+
+    @property
+    def termination(self) -> Any:
+        return self.primary.termination
+
+    @property
+    def wall_s(self) -> float:
+        """Wall time of every seed's run loop [s]."""
+        return sum(r.wall_s for r in self.runs)
+
+    def rate_text(self) -> str:
+        lo, hi = self.interval
+        return (
+            f"{self.passes} of {self.n} seeds passed: {self.success_rate:.2f} "
+            f"[95 % CI {lo:.2f}, {hi:.2f}], required >= {self.statistics.success_rate:g}"
+        )
+
+    @property
+    def message(self) -> str:
+        failed = [r for r in self.runs if not r.passed]
+        text = self.rate_text()
+        if failed:
+            shown = ", ".join(f"{r.seed} ({_seed_reason(r)})" for r in failed[:8])
+            text += f"; failing seeds: {shown}" + (" ..." if len(failed) > 8 else "")
+        return text
+
+    def to_json(self) -> dict[str, Any]:
+        """The primary seed's document, with ``passed`` the verdict over the seeds and a
+        ``statistics`` object: seeds, success rate (Wilson interval), the statistic checks and
+        every seed's outcome and judged metric values."""
+        doc = self.primary.to_json()
+        stats = self.statistics
+        judged = list(dict.fromkeys([*self.scenario.thresholds, *stats.thresholds]))
+        lo, hi = self.interval
+        doc["passed"] = self.passed
+        doc["statistics"] = {
+            "seeds": self.n,
+            "primary_seed": self.scenario.seed,
+            "passed": self.passed,
+            "success_rate": {
+                "passed_seeds": self.passes,
+                "value": self.success_rate,
+                "wilson_95": [lo, hi],
+                "required": stats.success_rate,
+                "passed": self.rate_passed,
+            },
+            "checks": self.checks,
+            "violations": self.violations,
+            "per_seed": [
+                {
+                    "seed": r.seed,
+                    "passed": r.passed,
+                    "termination": r.termination,
+                    "violations": [v["metric"] for v in r.violations],
+                    "metrics": {k: r.metrics.get(k) for k in judged},
+                }
+                for r in self.runs
+            ],
+        }
+        return doc
+
+
+def _seed_reason(run: SeedRun) -> str:
+    if run.termination != "completed":
+        return run.termination
+    return ", ".join(v["metric"] for v in run.violations) or "failed"
+
+
+def run_seeds(
+    scenario: Any,
+    run_seed: Callable[[Any, Callable[[Any], dict[str, Any]] | None], Any],
+    interrupt: Callable[[], int | None] | None = None,
+) -> SeedsResult:
+    """Runs a ``statistics`` scenario on seeds 0..N-1 and judges it.
+
+    Args:
+      scenario: a scenario with ``statistics`` (its ``seed`` is the primary seed).
+      run_seed: ``run_seed(single_seed_scenario, document) -> Result`` runs one seed.
+        ``document`` is None for every seed but the primary one, which runs last and is the one
+        to record: then ``document(result)`` is the ``metrics.json`` document to write (the
+        verdict over all the seeds, :meth:`SeedsResult.to_json`).
+      interrupt: polled between seeds; a signal number stops with
+        :class:`quadmj.outputs.RunInterrupted`.
+    """
+    stats = scenario.statistics
+    if stats is None:
+        raise ValueError(f"{scenario.name}: the scenario has no statistics section")
+    single = dataclasses.replace(scenario, statistics=None)
+    outcomes: dict[int, SeedRun] = {}
+    for seed in range(stats.seeds):
+        if seed == scenario.seed:
+            continue
+        if interrupt is not None and (signum := interrupt()):
+            from quadmj.outputs import RunInterrupted
+
+            raise RunInterrupted(signum)
+        outcomes[seed] = SeedRun.of(run_seed(dataclasses.replace(single, seed=seed), None))
+
+    def verdict(primary: Any) -> SeedsResult:
+        runs = dict(outcomes)
+        if scenario.seed < stats.seeds:
+            runs[scenario.seed] = SeedRun.of(primary)
+        ordered = [runs[s] for s in range(stats.seeds)]
+        checks, passes = judge(stats, ordered)
+        return SeedsResult(scenario, primary, ordered, checks, passes)
+
+    if interrupt is not None and (signum := interrupt()):
+        from quadmj.outputs import RunInterrupted
+
+        raise RunInterrupted(signum)
+    primary = run_seed(single, lambda r: verdict(r).to_json())
+    return verdict(primary)
