@@ -17,6 +17,15 @@ scenario: metric, baseline, new, delta, relative delta and a status:
 A changed termination reason also fails. Exit status: 0 when everything is within tolerance,
 1 on any regression, missing metric or termination change, 2 on bad input (a missing file,
 unreadable JSON or recording, a wrong schema), reported as one line on stderr.
+
+With two directories the per-scenario tables are followed by one table of every metric that
+moved, across the scenarios (scenario, metric, baseline, new, delta, relative delta, status).
+
+``--update`` (directories only) rewrites the baseline directory on purpose: every
+``<name>.metrics.json`` of NEW whose comparison fails (a regressed, missing or added metric, a
+changed termination or verdict) or that has no baseline yet is copied into BASELINE, and what
+moved is listed; files within tolerance are left as they are (their timing and commit fields
+would only churn), baselines without a NEW run are kept. Exit status 0 once written.
 """
 
 from __future__ import annotations
@@ -25,6 +34,7 @@ import argparse
 import fnmatch
 import json
 import math
+import shutil
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -351,6 +361,85 @@ def _pairs(base: Path, new: Path, out: Any) -> tuple[list[tuple[RunMetrics, RunM
     return pairs, missing
 
 
+def moved_rows(compared: Sequence[tuple[RunMetrics, RunMetrics, list[Row]]]) -> list:
+    """(scenario, row) of every metric that moved: a failing row, or a number that changed at
+    all (timings aside)."""
+    out = []
+    for base, _new, rows in compared:
+        for r in rows:
+            if r.status == "INFO":
+                continue
+            if r.fails or r.status == "ADDED" or r.base != r.new:
+                out.append((base.name, r))
+    return out
+
+
+def _print_moved(compared: Sequence[tuple[RunMetrics, RunMetrics, list[Row]]], out: Any) -> None:
+    moved = moved_rows(compared)
+    print(f"== all scenarios: {len(moved)} metric(s) moved", file=out)
+    if not moved:
+        print("(nothing moved)\n", file=out)
+        return
+    header = ("scenario", "metric", "baseline", "new", "delta", "rel", "status")
+    body = [(name, r.metric, _fmt(r.base), _fmt(r.new), *_deltas(r), r.status) for name, r in moved]
+    widths = [max(len(line[i]) for line in [header, *body]) for i in range(len(header))]
+    right = {2, 3, 4, 5}
+    for cells in [header, None, *body]:
+        if cells is None:
+            print("  ".join("-" * w for w in widths), file=out)
+            continue
+        print(
+            "  ".join(
+                c.rjust(w) if i in right else c.ljust(w)
+                for i, (c, w) in enumerate(zip(cells, widths, strict=True))
+            ).rstrip(),
+            file=out,
+        )
+    print(file=out)
+
+
+def _run_failed(base: RunMetrics, new: RunMetrics, rows: list[Row]) -> bool:
+    return (
+        any(r.fails or r.status == "ADDED" for r in rows)
+        or _reason(base.termination) != _reason(new.termination)
+        or base.passed != new.passed
+    )
+
+
+def update_baselines(
+    base_dir: Path,
+    new_dir: Path,
+    compared: Sequence[tuple[RunMetrics, RunMetrics, list[Row]]],
+    out: Any,
+) -> list[Path]:
+    """Copies into ``base_dir`` the ``.metrics.json`` of every run of ``new_dir`` that moved or
+    is new; lists them. Returns the written paths.
+
+    Raises:
+      CompareError: a run to write has no ``.metrics.json`` in NEW (only an ``.rrd``).
+    """
+    written: list[Path] = []
+    paired = {b.name for b, _, _ in compared}
+    todo: list[tuple[str, Path, str]] = []
+    for base, new, rows in compared:
+        if _run_failed(base, new, rows):
+            n = sum(r.fails or r.status == "ADDED" for r in rows)
+            todo.append((base.name, new.source, f"{n} metric(s) moved"))
+    for name, path in _collect(new_dir).items():
+        if name not in paired:
+            todo.append((name, path, "new baseline"))
+    for name, path, why in todo:
+        if not path.name.endswith(METRICS_SUFFIX):
+            raise CompareError(f"{path}: --update needs {name}{METRICS_SUFFIX}, not a recording")
+        target = base_dir / f"{name}{METRICS_SUFFIX}"
+        shutil.copyfile(path, target)
+        written.append(target)
+        print(f"updated {target} ({why})", file=out)
+    kept = sorted(set(_collect(base_dir)) - {n for n, _, _ in todo})
+    print(f"{len(written)} baseline(s) rewritten, {len(kept)} unchanged, in {base_dir}", file=out)
+    return written
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m quadmj.compare",
@@ -368,6 +457,12 @@ def _parser() -> argparse.ArgumentParser:
         action="extend",
         metavar="NAME",
         help="compare only these metrics (fnmatch patterns allowed, e.g. 'position_error_*')",
+    )
+    p.add_argument(
+        "--update",
+        action="store_true",
+        help="directories only: rewrite BASELINE with NEW's metrics.json files that moved (or are"
+        " new), listing what moved; exit 0",
     )
     p.add_argument("--version", action="version", version=f"quadmj {__version__}")
     _cli.add_debug_flag(p)
@@ -392,6 +487,9 @@ def main(argv: list[str] | None = None) -> int:
             )
             return 2
     out = sys.stdout
+    if args.update and not (args.baseline.is_dir() and args.new.is_dir()):
+        print(f"{prog}: error: --update needs two directories (BASELINE NEW)", file=sys.stderr)
+        return 2
     try:
         pairs, missing = _pairs(args.baseline, args.new, out)
     except CompareError as exc:
@@ -408,6 +506,15 @@ def main(argv: list[str] | None = None) -> int:
     failed = missing
     for base, new, rows in compared:
         failed |= _print_pair(base, new, rows, out)
+    if args.baseline.is_dir():
+        _print_moved(compared, out)
+    if args.update:
+        try:
+            update_baselines(args.baseline, args.new, compared, out)
+        except CompareError as exc:
+            print(f"{prog}: error: {exc}", file=sys.stderr)
+            return 2
+        return 0
     print("REGRESSED" if failed else "OK", file=out)
     return 1 if failed else 0
 

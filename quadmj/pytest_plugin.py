@@ -91,7 +91,7 @@ def _is_sweep(path: Path) -> bool:
     from quadmj._yaml import parse_yaml, read_regular_file
 
     try:
-        doc = parse_yaml(read_regular_file(path), path.name)
+        doc = parse_yaml(read_regular_file(path))
     except Exception:  # the scenario loader reports it, as a collection error
         return False
     return isinstance(doc, dict) and "scenarios" in doc
