@@ -9,7 +9,8 @@ description: >
   10 rad/s it turns the 2 cm noise and the 100 ms-old samples into 0.1 rad of tilt-estimate error
   and the vehicle flies metres off (measured 2.95 m). Measured with these settings: 90 mm at
   most, 38 mm RMS (91 / 39 mm on the true attitude), tilt-estimate error 0.3 mrad at most. Expect
-  errors of a few centimetres, dominated by the noise itself.
+  errors of a few centimetres, dominated by the noise itself (over seeds 0..19: 47-133 mm at most,
+  27-53 mm RMS), so the verdict is over seeds (see the thresholds).
 duration: 20.0
 initial:
   position: [0.0, 0.0, 2.0]
@@ -21,6 +22,17 @@ estimator: {position_bandwidth: 1.0, k_attitude: 0.3, k_bias: 0.1}
 controller:
   name: hierarchical_blf
   gains: {kp: 4.0, kd: 4.0, A: 4.0, B: 3.0}
-thresholds:               # measured x about 1.5 (see the benchmark table)
-  position_error_max_m: 0.14
-  position_error_rms_m: 0.06
+# Judged over seeds 0..9 (the recording and the top-level metrics are seed 0's). Numbers from seeds
+# 0..19 of this file (2026-12-20, the per-seed values are in the table of
+#   python -m quadmj.run scenarios/noise_gnss.yaml --set statistics.seeds=20 --no-record):
+# each seed: 1.5 x the worst of the 20 seeds; statistics: 1.5 x their median / p95 over the 20;
+# success_rate: the Wilson 95 % lower bound of 20/20, rounded down.
+thresholds:
+  position_error_max_m: 0.2             # worst seed 133 mm
+  position_error_rms_m: 0.08            # worst 53 mm
+statistics:
+  seeds: 10
+  success_rate: 0.8
+  thresholds:
+    position_error_max_m: {median: 0.11, p95: 0.16}        # 75, 105 mm
+    position_error_rms_m: {median: 0.06}                   # 39 mm
