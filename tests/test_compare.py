@@ -243,3 +243,56 @@ def test_module_entry_point(base_file, tmp_path):
     cmd[-1] = str(base_file)
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_directories_end_with_one_table_of_what_moved(tmp_path, capsys):
+    other = copy.deepcopy(BASE)
+    other["scenario"] = "circle"
+    for d in ("a", "b"):
+        write_metrics(tmp_path / d / "hover_yaw.metrics.json", BASE)
+    write_metrics(tmp_path / "a" / "circle.metrics.json", other)
+    moved = copy.deepcopy(other)
+    moved["metrics"]["rmse_position"] = 0.0123 * 1.5
+    moved["metrics"]["realtime_factor"] = 1.0  # a timing: never listed
+    write_metrics(tmp_path / "b" / "circle.metrics.json", moved)
+    assert run(tmp_path / "a", tmp_path / "b") == 1
+    out = capsys.readouterr().out
+    table = out[out.index("== all scenarios: 1 metric(s) moved") :].splitlines()
+    assert table[1].split() == ["scenario", "metric", "baseline", "new", "delta", "rel", "status"]
+    assert table[3].split() == [
+        "circle", "rmse_position", "0.0123", "0.01845", "+0.00615", "+50.00%", "REGRESSED"
+    ]  # fmt: skip
+    assert len([line for line in table if line.startswith(("circle", "hover_yaw"))]) == 1
+
+
+def test_update_rewrites_what_moved_and_lists_it(tmp_path, capsys):
+    base, new = tmp_path / "base", tmp_path / "new"
+    other = copy.deepcopy(BASE)
+    other["scenario"] = "circle"
+    write_metrics(base / "hover_yaw.metrics.json", BASE)
+    write_metrics(base / "circle.metrics.json", other)
+    write_metrics(base / "kept.metrics.json", {**BASE, "scenario": "kept"})
+    same = {**BASE, "versions": {"quadmj": "9.9"}}  # within tolerance: left as it is
+    write_metrics(new / "hover_yaw.metrics.json", same)
+    moved = copy.deepcopy(other)
+    moved["metrics"]["max_abs_error_z"] = 0.008
+    write_metrics(new / "circle.metrics.json", moved)
+    write_metrics(new / "fresh.metrics.json", {**BASE, "scenario": "fresh"})
+    before = (base / "hover_yaw.metrics.json").read_bytes()
+    assert run(base, new, "--update") == 0
+    out = capsys.readouterr().out
+    assert f"updated {base / 'circle.metrics.json'} (1 metric(s) moved)" in out
+    assert f"updated {base / 'fresh.metrics.json'} (new baseline)" in out
+    assert "2 baseline(s) rewritten, 2 unchanged" in out
+    assert (base / "circle.metrics.json").read_bytes() == (new / "circle.metrics.json").read_bytes()
+    assert (base / "fresh.metrics.json").exists() and (base / "kept.metrics.json").exists()
+    assert (base / "hover_yaw.metrics.json").read_bytes() == before
+    capsys.readouterr()
+    assert run(base, new) == 1  # kept.metrics.json has no run in NEW: still reported missing
+    (base / "kept.metrics.json").unlink()
+    assert run(base, new) == 0
+
+
+def test_update_needs_two_directories(base_file, capsys):
+    assert run(base_file, base_file, "--update") == 2
+    assert "--update needs two directories" in capsys.readouterr().err
