@@ -122,15 +122,20 @@ def _overrides(config: pytest.Config) -> list[str]:
 
 
 def _one_line(exc: BaseException, path: Path) -> str:
-    """``<file>: <key>: <problem>``, naming ``--quadmj-set`` for a bad override."""
+    """``<file>: <key>: <problem>``, naming ``--quadmj-set`` for a bad override; other failures
+    as the runner reports them (quadmj._cli.classify), after the file."""
+    from quadmj._cli import classify
     from quadmj.errors import ConfigError
     from quadmj.scenario import OVERRIDE_SOURCE
 
     if isinstance(exc, ConfigError):
+        bare = ConfigError(exc.key, exc.message).format()
         if exc.source == OVERRIDE_SOURCE:
-            return f"{path}: --quadmj-set: " + ConfigError(exc.key, exc.message).format()
-        return f"{path.parent / exc.format()}" if exc.source == path.name else f"{path}: {exc}"
-    return f"{path}: {type(exc).__name__}: {' '.join(str(exc).split())}"
+            return f"{path}: --quadmj-set: {bare}"
+        if exc.source in (None, "", path.name):
+            return f"{path}: {bare}"
+        return f"{path}: {exc}"
+    return f"{path}: {classify(exc)[1]}"
 
 
 class ScenarioFile(pytest.File):
