@@ -140,15 +140,18 @@ def run_one(
     progress: bool | None,
     record_rate: float | None = None,
     live=None,
+    jobs: int = 1,
 ):
-    """Loads, runs, records and writes one scenario; returns its Result (raises on bad input).
+    """Loads, runs, records and writes one scenario; returns its Result (raises on bad input),
+    or for a scenario with ``statistics`` its :class:`quadmj.verdicts.SeedsResult`.
 
     ``live``: a :class:`quadmj.recording.live.LiveView` to stream the recording to (needs ``out``).
+    ``jobs``: worker processes for the seeds of a ``statistics`` scenario (1: in this process).
     """
     from quadmj.scenario import load_scenario
 
     scenario = with_record_rate(load_scenario(path, overrides), record_rate)
-    return _simulate(scenario, path.name, overrides, progress, out=out, live=live)
+    return _simulate(scenario, path.name, overrides, progress, out=out, live=live, jobs=jobs)
 
 
 def with_record_rate(scenario, record_rate: float | None):
@@ -178,6 +181,7 @@ def _simulate(
     interrupt=None,
     live=None,
     document=None,
+    jobs: int = 1,
 ):
     """Runs a scenario without keeping its episode; with ``out``, streams the ``.rrd`` and moves
     both outputs into place at the end (nothing is written when the run fails or is stopped);
@@ -185,7 +189,8 @@ def _simulate(
     write as ``metrics.json`` given the result (default ``Result.to_json``).
 
     A scenario with ``statistics`` runs on its seeds 0..N-1 and returns one
-    :class:`quadmj.verdicts.SeedsResult`; only its primary seed is recorded (quadmj.verdicts).
+    :class:`quadmj.verdicts.SeedsResult`; only its primary seed is recorded (quadmj.verdicts);
+    ``jobs`` > 1 runs the other seeds in that many worker processes.
     """
     if getattr(scenario, "statistics", None) is not None:
         from quadmj.verdicts import run_seeds
@@ -203,7 +208,7 @@ def _simulate(
                 document=document,
             )
 
-        return run_seeds(scenario, run_seed, interrupt)
+        return run_seeds(scenario, run_seed, interrupt, jobs=jobs)
     from quadmj.outputs import RunInterrupted, RunOutputs
     from quadmj.plant import ModelError
     from quadmj.simulate import run
@@ -301,6 +306,14 @@ def build_parser() -> argparse.ArgumentParser:
         " is still written",
     )
     p.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="worker processes for the seeds of a scenario judged over seeds (statistics:);"
+        " default 1: one after the other. Same results",
+    )
+    p.add_argument(
         "--summary-md",
         type=Path,
         metavar="FILE",
@@ -380,6 +393,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from quadmj import preflight
     from quadmj.scenario import error_source, load_scenario
 
+    if args.jobs < 1:
+        print(f"error: --jobs: expected an integer >= 1, got {args.jobs}", file=sys.stderr)
+        return _cli.EXIT_USAGE
     batch = _Batch(debug=args.debug or _cli.debug_requested([]))
     files = _scenario_files(args.target)
     out = None if args.no_record else args.out
@@ -450,7 +466,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         for path, sc in ready:
             try:
                 result = _simulate(
-                    sc, path.name, overrides, args.progress, out=out, interrupt=stop, live=live
+                    sc,
+                    path.name,
+                    overrides,
+                    args.progress,
+                    out=out,
+                    interrupt=stop,
+                    live=live,
+                    jobs=args.jobs,
                 )
             except OSError as exc:
                 batch.fail(path.name, exc, context=f"{path.name}: writing to --out {out}")

@@ -391,10 +391,31 @@ def _seed_reason(run: SeedRun) -> str:
     return ", ".join(v["metric"] for v in run.violations) or "failed"
 
 
+def _worker_init() -> None:
+    """Pool initializer: Ctrl-C is the parent's (it stops the pool); import the run once."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import quadmj.simulate  # noqa: F401
+
+
+def _seed_outcome(task: tuple[dict[str, Any], str, str, int]) -> SeedRun:
+    """One seed in a worker process: the scenario rebuilt from its resolved document."""
+    from pathlib import Path
+
+    from quadmj.scenario import load_scenario_dict
+    from quadmj.simulate import run
+
+    doc, source, base_dir, seed = task
+    scenario = load_scenario_dict({**doc, "seed": seed}, source, Path(base_dir))
+    return SeedRun.of(run(scenario, progress=False, keep_episode=False))
+
+
 def run_seeds(
     scenario: Any,
     run_seed: Callable[[Any, Callable[[Any], dict[str, Any]] | None], Any],
     interrupt: Callable[[], int | None] | None = None,
+    jobs: int = 1,
 ) -> SeedsResult:
     """Runs a ``statistics`` scenario on seeds 0..N-1 and judges it.
 
@@ -406,22 +427,29 @@ def run_seeds(
         verdict over all the seeds, :meth:`SeedsResult.to_json`).
       interrupt: polled between seeds; a signal number stops with
         :class:`quadmj.outputs.RunInterrupted`.
+      jobs: > 1: the other seeds run in that many worker processes (spawned; the scenario is
+        rebuilt from ``to_dict()``, so a controller must be importable by name there: a built-in
+        or an entry point) while this process runs the primary seed. The outcomes are the same.
     """
     stats = scenario.statistics
     if stats is None:
         raise ValueError(f"{scenario.name}: the scenario has no statistics section")
     single = dataclasses.replace(scenario, statistics=None)
+    others = [seed for seed in range(stats.seeds) if seed != scenario.seed]
     outcomes: dict[int, SeedRun] = {}
-    for seed in range(stats.seeds):
-        if seed == scenario.seed:
-            continue
+
+    def stop_if_asked() -> None:
         if interrupt is not None and (signum := interrupt()):
             from quadmj.outputs import RunInterrupted
 
             raise RunInterrupted(signum)
-        outcomes[seed] = SeedRun.of(run_seed(dataclasses.replace(single, seed=seed), None))
 
     def verdict(primary: Any) -> SeedsResult:
+        if pending is not None:  # the workers' seeds, run while this process ran the primary
+            while not pending.ready():
+                pending.wait(0.2)
+                stop_if_asked()
+            outcomes.update(zip(others, pending.get(), strict=True))
         runs = dict(outcomes)
         if scenario.seed < stats.seeds:
             runs[scenario.seed] = SeedRun.of(primary)
@@ -429,9 +457,25 @@ def run_seeds(
         checks, passes = judge(stats, ordered)
         return SeedsResult(scenario, primary, ordered, checks, passes)
 
-    if interrupt is not None and (signum := interrupt()):
-        from quadmj.outputs import RunInterrupted
+    pending = None
+    pool = None
+    if jobs > 1 and len(others) > 1:
+        import multiprocessing as mp
 
-        raise RunInterrupted(signum)
-    primary = run_seed(single, lambda r: verdict(r).to_json())
-    return verdict(primary)
+        path = single.source_path
+        tasks = [(single.to_dict(), path.name, str(path.parent), seed) for seed in others]
+        pool = mp.get_context("spawn").Pool(min(jobs, len(tasks)), initializer=_worker_init)
+    try:
+        if pool is not None:
+            pending = pool.map_async(_seed_outcome, tasks, chunksize=1)
+        else:
+            for seed in others:
+                stop_if_asked()
+                outcomes[seed] = SeedRun.of(run_seed(dataclasses.replace(single, seed=seed), None))
+        stop_if_asked()
+        primary = run_seed(single, lambda r: verdict(r).to_json())
+        return verdict(primary)
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()

@@ -314,3 +314,33 @@ def test_runner_table_junit_and_summary(tmp_path, single_runs):
     text = md.read_text()
     assert text.startswith("## quadmj scenarios: 1 of 4 passed")
     assert "| ❌ | `tight` | FAIL |" in text and "### Worst margins" in text
+
+
+def test_seeds_in_worker_processes_give_the_same_verdict(tmp_path, single_runs):
+    from quadmj.run import run_one
+
+    limit = median_limit(single_runs)
+    path = noisy(tmp_path, "statistics: {seeds: 6, success_rate: 0.5}\n", seed=1, limit=repr(limit))
+    docs = []
+    for jobs in (1, 2):
+        result = run_one(path, [], None, progress=False, jobs=jobs)
+        doc = result.to_json()
+        doc.pop("versions")
+        for d in [doc["metrics"], *(s["metrics"] for s in doc["statistics"]["per_seed"])]:
+            for k in TIMING:
+                d.pop(k, None)
+        docs.append(doc)
+    assert docs[0] == docs[1]
+    assert docs[0]["passed"] is True and docs[0]["statistics"]["success_rate"]["passed_seeds"] == 3
+
+
+def test_jobs_below_one_is_a_usage_error(tmp_path):
+    proc = subprocess.run(
+        [*RUN, str(noisy(tmp_path)), "--no-record", "--jobs", "0"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2 and proc.stderr.strip() == (
+        "error: --jobs: expected an integer >= 1, got 0"
+    )
