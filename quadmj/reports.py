@@ -4,8 +4,9 @@
   pass/fail table, the worst margins (the checks closest to, or furthest past, their limits) and
   the paths of the recordings. Written by ``python -m quadmj.run ... --summary-md FILE`` and by
   the pytest plugin's ``--summary-md FILE``.
-* :func:`junit_xml`: one ``<testsuite>`` of one ``<testcase>`` per scenario; a failed verdict is a
-  ``<failure>`` whose ``message`` names every violated metric (value and limit) and the
+* :func:`junit_xml`: one ``<testsuite>`` of one ``<testcase>`` per scenario (the common schema,
+  Jenkins' junit-10.xsd: testsuites/testsuite/testcase/failure|error, system-out); a failed
+  verdict is a ``<failure>`` whose ``message`` names every violated metric (value and limit) and the
   termination, an input or internal error an ``<error>``. Written by ``--junit FILE``; the pytest
   plugin leaves JUnit to pytest's own ``--junitxml``.
 
@@ -262,9 +263,8 @@ def junit_xml(verdicts: Sequence[Verdict], suite: str = "quadmj") -> str:
         tc = ET.SubElement(
             ts,
             "testcase",
-            classname=f"{suite}.scenarios",
-            name=v.name,
-            file=v.file,
+            classname=Path(v.file).name,  # as pytest names a file's items; no `file` attribute
+            name=v.name,  # (not in the common JUnit schema, junit-10.xsd)
             time=f"{v.time_s:.3f}",
         )
         if v.error:
@@ -283,7 +283,7 @@ def junit_xml(verdicts: Sequence[Verdict], suite: str = "quadmj") -> str:
                     ),
                 ]
             )
-        out = [f"{v.message}"] + ([f"recording: {v.recording}"] if v.recording else [])
+        out = [f"{v.file}: {v.message}"] + ([f"recording: {v.recording}"] if v.recording else [])
         ET.SubElement(tc, "system-out").text = "\n".join(out)
     ET.indent(root)
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
