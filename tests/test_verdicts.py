@@ -344,3 +344,34 @@ def test_jobs_below_one_is_a_usage_error(tmp_path):
     assert proc.returncode == 2 and proc.stderr.strip() == (
         "error: --jobs: expected an integer >= 1, got 0"
     )
+
+
+def _seed_runs(values, passed):
+    from quadmj.verdicts import SeedRun
+
+    return [
+        SeedRun(i, p, "completed", "", {"position_error_max_m": v}) for i, (v, p) in enumerate(
+            zip(values, passed, strict=True)
+        )
+    ]  # fmt: skip
+
+
+def test_success_rate_boundary_and_undefined_statistics():
+    from quadmj.metrics import KNOWN_METRICS
+    from quadmj.verdicts import SeedsResult, judge, parse_statistics
+
+    class Scenario:  # what SeedsResult reads of a scenario
+        def __init__(self, stats):
+            self.statistics, self.thresholds, self.seed = stats, {}, 0
+
+    runs = _seed_runs([0.1] * 10, [True] * 7 + [False] * 3)
+    for rate, verdict in ((0.7, True), (0.71, False), (0.0, True), (1.0, False)):
+        stats = parse_statistics({"seeds": 10, "success_rate": rate}, KNOWN_METRICS)
+        checks, passes = judge(stats, runs)
+        assert SeedsResult(Scenario(stats), None, runs, checks, passes).passed is verdict, rate
+    stats = parse_statistics(
+        {"seeds": 3, "success_rate": 0, "thresholds": {"position_error_max_m": {"max": 1.0}}},
+        KNOWN_METRICS,
+    )
+    (check,), _ = judge(stats, _seed_runs([0.1, None, 0.2], [True, False, True]))
+    assert check["value"] is None and check["passed"] is False  # a missing value: undefined
