@@ -9,6 +9,9 @@ measurement. Registered as ``blf_integral`` through the ``quadmj.controllers`` e
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
 from quadmj.controllers.hierarchical_blf import HierarchicalBLF
 
 
@@ -16,7 +19,7 @@ class BLFWithIntegral(HierarchicalBLF):
     """``hierarchical_blf`` with integral action on z; gain ``ki_z`` [1/s]."""
 
     name = "blf_integral"
-    GAINS = {**HierarchicalBLF.GAINS, "ki_z": 1.0}
+    GAINS: ClassVar[Mapping[str, Any]] = {**HierarchicalBLF.GAINS, "ki_z": 1.0}
 
     def reset(self, meas, ref):
         self._iz = 0.0
