@@ -49,8 +49,8 @@ from quadmj._yaml import FileProblem, parse_yaml, read_regular_file, regular_fil
 from quadmj.errors import ConfigError
 from quadmj.estimation import ALIGNMENTS, EstimatorSettings
 from quadmj.resources import default_scene, default_vehicle, resolve_vehicle
+from quadmj.seed_statistics import Statistics, parse_statistics
 from quadmj.types import Vec3
-from quadmj.verdicts import Statistics, parse_statistics
 
 __all__ = [
     "CONTROLLER_MODELS",
@@ -270,7 +270,7 @@ class Scenario:
       controller: controller name, validated gains and oracle channels.
       termination: early-stop rules.
       thresholds: metric name -> limit (a float, or a tuple for vector metrics), read-only.
-      statistics: judge the scenario over seeds 0..N-1 (:class:`quadmj.verdicts.Statistics`);
+      statistics: judge the scenario over seeds 0..N-1 (:class:`quadmj.seed_statistics.Statistics`);
         None (default): one run, of ``seed``.
       source_path: the scenario file (not compared by ``==``).
     """
