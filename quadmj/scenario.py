@@ -50,6 +50,7 @@ from quadmj.aero import AERO_NUMERICS, AeroOverrides
 from quadmj.errors import ConfigError
 from quadmj.estimation import ALIGNMENTS, EstimatorSettings
 from quadmj.resources import default_scene, default_vehicle, resolve_vehicle
+from quadmj.seed_statistics import Statistics, parse_statistics
 from quadmj.types import Vec3
 
 __all__ = [
@@ -281,6 +282,8 @@ class Scenario:
       controller: controller name, validated gains and oracle channels.
       termination: early-stop rules.
       thresholds: metric name -> limit (a float, or a tuple for vector metrics), read-only.
+      statistics: judge the scenario over seeds 0..N-1 (:class:`quadmj.seed_statistics.Statistics`);
+        None (default): one run, of ``seed``.
       source_path: the scenario file (not compared by ``==``).
     """
 
@@ -302,6 +305,7 @@ class Scenario:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     termination: TerminationConfig = field(default_factory=TerminationConfig)
     thresholds: Mapping[str, float | tuple[float, ...]] = field(default_factory=_empty_mapping)
+    statistics: Statistics | None = None
     source_path: Path = field(compare=False, metadata=_DERIVED)
 
     def to_dict(self) -> dict[str, Any]:
@@ -319,6 +323,8 @@ class Scenario:
             if f.metadata.get("derived"):
                 continue
             value = getattr(self, f.name)
+            if f.name == "statistics" and value is None:
+                continue  # absent, as in the files that predate it (keeps sweep run keys)
             if f.name == "reference":
                 out[f.name] = {**_thaw(value), "origin": list(self.reference_origin)}
             else:
@@ -751,6 +757,7 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
     reference, origin = _reference(doc.get("reference"), initial.position)
     controller = _controller(_mapping(doc.get("controller"), "controller"), plant)
     thresholds = _thresholds(_mapping(doc.get("thresholds"), "thresholds"))
+    statistics = _statistics(doc.get("statistics"))
 
     return Scenario(
         name=name,
@@ -771,6 +778,7 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
         controller=controller,
         termination=termination,
         thresholds=thresholds,
+        statistics=statistics,
         source_path=(base_dir / source).resolve(),
     )
 
@@ -1132,3 +1140,10 @@ def _thresholds(section: dict[str, Any]) -> Mapping[str, float | tuple[float, ..
         else:
             raise _expected(key, "a number or a list of numbers", limit)
     return MappingProxyType(out)
+
+
+def _statistics(section: Any) -> Statistics | None:
+    if section is None:
+        return None
+    known = importlib.import_module("quadmj.metrics").KNOWN_METRICS
+    return parse_statistics(section, known)
