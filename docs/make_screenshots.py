@@ -316,7 +316,9 @@ class Viewer:
             """() => { const e = document.getElementById('center_text');
                        return e && e.classList.contains('visible') ? e.innerText : null; }"""
         )
-        if overlay:
+        # The same element shows the loading progress ("Loading Application Bundle... 100%")
+        # before it shows an error: on a busy machine it can still be up here.
+        if overlay and not overlay.lstrip().startswith("Loading"):
             raise ScreenshotError(f"viewer error overlay: {' '.join(overlay.split())[:300]}")
 
     def frame(self) -> tuple[bytes, np.ndarray]:
