@@ -16,7 +16,9 @@ by :func:`resolve_scenario_target`:
 3. otherwise a one-line :class:`~quadmj.errors.ConfigError` that lists the bundled names.
 
 A sweep argument (``quadmj-sweep TARGET``) is resolved the same way against the bundled sweeps,
-by :func:`resolve_sweep_target` (files only: a sweep is one file).
+by :func:`resolve_sweep_target` (files only: a sweep is one file), and a tune argument
+(``quadmj-tune TARGET``) against the bundled tunes (``tunes/``, the data package ``quadmj.tunes``)
+by :func:`resolve_tune_target`.
 """
 
 from __future__ import annotations
@@ -31,19 +33,24 @@ __all__ = [
     "ASSETS_PACKAGE",
     "SCENARIOS_PACKAGE",
     "SWEEPS_PACKAGE",
+    "TUNES_PACKAGE",
     "asset_path",
     "bundled_scenarios",
     "bundled_sweeps",
+    "bundled_tunes",
     "default_scene",
     "resolve_scenario_target",
     "resolve_sweep_target",
+    "resolve_tune_target",
     "scenario_dir",
     "sweep_dir",
+    "tune_dir",
 ]
 
 ASSETS_PACKAGE = "quadmj.assets"
 SCENARIOS_PACKAGE = "quadmj.scenarios"
 SWEEPS_PACKAGE = "quadmj.sweeps"
+TUNES_PACKAGE = "quadmj.tunes"
 BUNDLED_DIR_NAME = "scenarios"
 """The bare name that means "every bundled scenario" when no such directory exists."""
 
@@ -82,6 +89,11 @@ def sweep_dir() -> Path:
     return _package_dir(SWEEPS_PACKAGE)
 
 
+def tune_dir() -> Path:
+    """The directory that holds the bundled tune files."""
+    return _package_dir(TUNES_PACKAGE)
+
+
 def _yaml_files(folder: Path) -> dict[str, Path]:
     files = (p for p in folder.iterdir() if p.suffix in _SUFFIXES and p.is_file())
     return dict(sorted((p.stem, p) for p in files))
@@ -95,6 +107,11 @@ def bundled_scenarios() -> dict[str, Path]:
 def bundled_sweeps() -> dict[str, Path]:
     """Bundled sweep name (file stem) -> path, sorted by name."""
     return _yaml_files(sweep_dir())
+
+
+def bundled_tunes() -> dict[str, Path]:
+    """Bundled tune name (file stem) -> path, sorted by name."""
+    return _yaml_files(tune_dir())
 
 
 def resolve_scenario_target(target: str | Path) -> Path:
@@ -114,6 +131,16 @@ def resolve_sweep_target(target: str | Path) -> Path:
       ConfigError: the path does not exist and names no bundled sweep (one line, listing them).
     """
     return _resolve(target, bundled_sweeps, "sweep", None)
+
+
+def resolve_tune_target(target: str | Path) -> Path:
+    """A tune file from a command-line argument: the path if it exists, else the bundled tune
+    of that name (``quadmj-tune smoke``).
+
+    Raises:
+      ConfigError: the path does not exist and names no bundled tune (one line, listing them).
+    """
+    return _resolve(target, bundled_tunes, "tune", None)
 
 
 def _resolve(
