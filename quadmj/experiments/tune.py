@@ -766,12 +766,10 @@ def make_sampler(spec: TuneSpec) -> optuna.samplers.BaseSampler:
         return optuna.samplers.RandomSampler(seed=spec.seed)
     if spec.sampler == "nsga2":
         return optuna.samplers.NSGAIISampler(population_size=spec.batch, seed=spec.seed)
-    numeric = {p.name: p.default for p in spec.params if p.choices is None}
+    # CMA-ES starts at the centre of the box (of log space for a log range): optuna 4.9
+    # deprecated x0; trial 0 still evaluates the defaults first
     return optuna.samplers.CmaEsSampler(
-        x0=numeric,
-        seed=spec.seed,
-        n_startup_trials=1,  # trial 0, the defaults, then CMA-ES from them
-        warn_independent_sampling=False,
+        seed=spec.seed, n_startup_trials=1, warn_independent_sampling=False
     )
 
 
