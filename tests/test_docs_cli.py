@@ -24,6 +24,7 @@ SCRIPTS = {
     "quadmj-compare": "quadmj.compare",
     "quadmj-bench": "quadmj.bench",
     "quadmj-sweep": "quadmj.sweep",
+    "quadmj-tune": "quadmj.tune",
 }
 _PROG = re.compile(r"^(?:python3? -m (quadmj\.\w+)|(quadmj(?:-\w+)?))(?=\s|$)")
 
@@ -137,7 +138,22 @@ def _check_compare(where: str, args: argparse.Namespace) -> None:
             assert (REPO / p).exists(), f"{where}: {p} does not exist"
 
 
-_CHECKS = {"quadmj.run": _check_run, "quadmj.bench": _check_bench, "quadmj.compare": _check_compare}
+def _check_tune(where: str, args: argparse.Namespace) -> None:
+    from quadmj.resources import resolve_tune_target
+    from quadmj.tune import load_tune
+
+    try:
+        load_tune(resolve_tune_target(args.file))  # the tune file exists and validates
+    except ConfigError as exc:
+        pytest.fail(f"{where}: {exc}")
+
+
+_CHECKS = {
+    "quadmj.run": _check_run,
+    "quadmj.bench": _check_bench,
+    "quadmj.compare": _check_compare,
+    "quadmj.tune": _check_tune,
+}
 
 
 def test_the_metric_check_would_catch_a_wrong_pattern():

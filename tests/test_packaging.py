@@ -26,7 +26,12 @@ def test_the_package_list_covers_every_package_and_the_data_folders():
         for p in (REPO / "quadmj").rglob("__init__.py")
         if "__pycache__" not in p.parts
     }
-    mapped = {"quadmj.assets": "assets", "quadmj.scenarios": "scenarios", "quadmj.sweeps": "sweeps"}
+    mapped = {
+        "quadmj.assets": "assets",
+        "quadmj.scenarios": "scenarios",
+        "quadmj.sweeps": "sweeps",
+        "quadmj.tunes": "tunes",
+    }
     assert set(st["packages"]) == found | set(mapped)
     assert st["package-dir"] == mapped
     assert "py.typed" in st["package-data"]["quadmj"]
@@ -108,6 +113,24 @@ def test_the_sweep_cli_runs_a_bundled_sweep_by_name_from_anywhere(tmp_path):
     assert (
         len(lines) == 1 and "no bundled sweep of that name (bundled: gusts_noise, roa" in lines[0]
     )
+
+
+def test_bundled_tunes_resolve_by_name_and_their_scenarios_are_the_bundled_ones(
+    tmp_path, monkeypatch
+):
+    from quadmj.tune import load_tune
+
+    bundled = resources.bundled_tunes()
+    assert list(bundled) == sorted(p.stem for p in (REPO / "tunes").glob("*.yaml"))
+    assert {"smoke", "paper_turbulent"} <= set(bundled)
+    assert resources.tune_dir().parent == resources.scenario_dir().parent
+    monkeypatch.chdir(tmp_path)
+    for name, path in bundled.items():
+        assert resources.resolve_tune_target(name) == path
+        spec = load_tune(resources.resolve_tune_target(f"{name}.yaml"))
+        assert all(p.parent == resources.scenario_dir() for p in spec.scenarios), name
+    proc = _cli("quadmj.tune", "smoke", "--dry-run", "--out", "out", cwd=tmp_path)
+    assert proc.returncode == 0 and proc.stdout.startswith("smoke: hierarchical_blf"), proc.stderr
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:

@@ -414,3 +414,10 @@ def test_dry_run_and_unknown_bundled_name(capsys, tmp_path):
     assert "8 trials x 1 scenario(s) x 2 seed(s) = 16 training runs" in capsys.readouterr().out
     assert main(["no_such_tune", "--out", str(tmp_path / "y")]) == 2
     assert "bundled: " in capsys.readouterr().err
+
+
+def test_ray_gives_the_same_table(reference, tmp_path):
+    pytest.importorskip("ray")
+    out = tmp_path / "ray"
+    subprocess.run(_cli(out, "--jobs", "2", "--ray"), check=True, capture_output=True, text=True)
+    assert _trials_csv(out) == _trials_csv(reference)
