@@ -85,7 +85,6 @@ BAD = [
     ({"objective": [{"metric": "position_error_rms_m"}, {"metric": "nope"}]}, "objective[1]", ""),
     ({"objective": {"metric": "realtime_factor"}}, "objective.metric", "machine"),
     ({"objective": {"metric": "position_error_rms_m", "aggregate": "p99"}}, "aggregate", "cvar"),
-    ({"search": {"kp": {"low": 200.0, "high": 640.0}}}, "search.kp", "default 160"),
     ({"search": {"kp[3]": {"low": 40.0, "high": 640.0}}}, "search.kp[3]", "3 components"),
     (
         {"search": {"kp": {"low": 40.0, "high": 640.0}, "kp[1]": {"low": 40.0, "high": 640.0}}},
@@ -117,6 +116,33 @@ def test_lee_broadcast_of_an_uneven_default_is_refused():
     doc = _doc(controller="lee_oracle", search={"kv": {"low": 1.0, "high": 20.0}})
     with pytest.raises(ConfigError, match=r"search.kv: .*kv\[0\], kv\[1\], kv\[2\]"):
         tune_from_dict(doc, REPO / "tunes" / "x.yaml")
+
+
+def test_a_default_outside_its_range_is_still_trial_zero(tmp_path):
+    spec = _synthetic_spec(trials=8, search={"kp": {"low": 200.0, "high": 640.0, "log": True}})
+    result = run_tune(spec, tmp_path, Serial(tune_synthetic.run_group), progress=False)
+    assert result.trials[0].params == {"kp": 160.0}
+    assert all(200.0 <= t.params["kp"] <= 640.0 for t in result.trials[1:])
+    from quadmj.experiments.tune_report import report_markdown
+
+    meta = {
+        "command": "c",
+        "date": "d",
+        "runs": 1,
+        "executed": 1,
+        "wall_s": 0.0,
+        "executor": "e",
+        "versions": {},
+    }
+    assert "only trial 0 flies them: `kp` = 160" in report_markdown(result, meta)
+
+
+def test_vehicle_key():
+    spec = tune_from_dict(_doc(vehicle="paper"), REPO / "tunes" / "x.yaml")
+    plain = tune_from_dict(_doc(), REPO / "tunes" / "x.yaml")
+    assert spec.base_gains == plain.base_gains
+    with pytest.raises(ConfigError, match=r"^vehicle: "):
+        tune_from_dict(_doc(vehicle=3), REPO / "tunes" / "x.yaml")
 
 
 def test_every_bundled_tune_validates():

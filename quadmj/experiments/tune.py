@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 import re
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -120,6 +121,13 @@ class Param:
     high: float | None = None
     log: bool = False
     choices: tuple[Any, ...] | None = None
+
+    @property
+    def default_outside(self) -> bool:
+        """The default (trial 0) lies outside the searched range."""
+        if self.choices is not None or self.low is None or self.high is None:
+            return False
+        return not self.low <= self.default <= self.high
 
     def distribution(self) -> optuna.distributions.BaseDistribution:
         from optuna.distributions import CategoricalDistribution, FloatDistribution
@@ -351,10 +359,12 @@ def _param(name: Any, spec: Any, cls: type[Controller], base_gains: Mapping[str,
         raise ConfigError(f"{where}.low", f"a log range must lie above zero, got low = {low:g}")
     check_value(low, f"{where}.low")
     check_value(high, f"{where}.high")
-    if not low <= default <= high:
+    if log and default <= 0:
         raise ConfigError(
-            where, f"the default {default:g} is outside [{low:g}, {high:g}] (trial 0 is it)"
+            where, f"the default {default:g} cannot be trial 0 of a log range (it is not > 0)"
         )
+    # a default outside the range is still trial 0 (Optuna takes an enqueued value outside its
+    # distribution); the sampler proposes only inside; the report says so
     return Param(name, gain, index, float(default), low, high, log)
 
 
@@ -423,7 +433,14 @@ def tune_from_dict(doc: Any, source: Path) -> TuneSpec:
         if not isinstance(vehicle, str) or not vehicle:
             raise ConfigError("vehicle", f"expected a vehicle name or file, got {vehicle!r}")
         base.append(f"plant.vehicle={_yaml_value(vehicle, 'vehicle')}")
-    n_ctl = len(base)
+        if not _has_vehicle_library():
+            if vehicle != "paper":
+                raise ConfigError(
+                    "vehicle",
+                    f"this quadmj has no vehicle library (no plant.vehicle): only 'paper', "
+                    f"the shipped model, got {vehicle!r}",
+                )
+            base.pop()  # the paper's vehicle is the only one, and the default
     base += overrides
 
     names: list[str] = []
@@ -438,7 +455,7 @@ def tune_from_dict(doc: Any, source: Path) -> TuneSpec:
         except ConfigError as err:
             if err.source == "--set":
                 raise ConfigError(
-                    "vehicle" if n_ctl and "vehicle" in err.key else "set",
+                    "vehicle" if "plant.vehicle" in err.key else "set",
                     f"{err.key}: {err.message} (in {path.name})",
                 ) from None
             raise
@@ -542,6 +559,15 @@ def tune_from_dict(doc: Any, source: Path) -> TuneSpec:
         scenario_names=tuple(names),
         durations=durations,
     )
+
+
+def _has_vehicle_library() -> bool:
+    """Whether the scenario schema has ``plant.vehicle`` (the vehicle library)."""
+    from dataclasses import fields
+
+    from quadmj.scenario import PlantConfig
+
+    return any(f.name == "vehicle" for f in fields(PlantConfig))
 
 
 def load_tune(path: str | Path) -> TuneSpec:
@@ -898,7 +924,10 @@ def run_tune(
     results: list[TrialResult] = []
     try:
         for b, first in enumerate(range(0, spec.trials, spec.batch)):
-            asked = [study.ask(dists) for _ in range(min(spec.batch, spec.trials - first))]
+            with warnings.catch_warnings():
+                # trial 0's default outside its range: Optuna warns, and takes it (documented)
+                warnings.filterwarnings("ignore", message="Fixed parameter .* is out of range")
+                asked = [study.ask(dists) for _ in range(min(spec.batch, spec.trials - first))]
             pairs = [(t.number, dict(t.params)) for t in asked]
             runs = plan_trials(spec, pairs, spec.seeds, "train")
             records = execute(runs)

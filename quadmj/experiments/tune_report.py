@@ -185,6 +185,14 @@ def report_markdown(result: TuneResult, meta: Mapping[str, Any]) -> str:
             f"| `{p.name}` | {rng} | {fmt_value(p.default, 4)} | "
             f"{fmt_value(best.params[p.name], 4)} |"
         )
+    outside = [p for p in spec.params if p.default_outside]
+    if outside:
+        out += [
+            "",
+            "Outside the searched range, so only trial 0 flies them: "
+            + ", ".join(f"`{p.name}` = {fmt_value(p.default, 4)}" for p in outside)
+            + ".",
+        ]
     out += ["", "## Training seeds (what the optimiser saw)", ""]
     out += ["| | defaults (trial 0) | tuned |", "|---|--:|--:|"]
     for i, o in enumerate(spec.objectives):
