@@ -447,3 +447,25 @@ def test_ray_gives_the_same_table(reference, tmp_path):
     out = tmp_path / "ray"
     subprocess.run(_cli(out, "--jobs", "2", "--ray"), check=True, capture_output=True, text=True)
     assert _trials_csv(out) == _trials_csv(reference)
+
+
+def test_stored_tuned_sets_are_bench_columns_made_by_a_bundled_tune():
+    from quadmj.bench import CONTROLLERS
+    from quadmj.controllers import registry
+    from quadmj.experiments.tune import tuned_sets
+    from quadmj.scenario import load_scenario
+
+    sets = tuned_sets("paper")
+    assert {"hierarchical_blf", "lee_oracle", "lee_estimated", "lee_ins"} <= set(sets)
+    base = {"hierarchical_blf": "paper"}
+    for controller, ts in sets.items():
+        resolved = registry.get(controller).validate_gains(dict(ts.gains))  # valid gains of it
+        tune = ts.command.split()[3]  # python -m quadmj.tune tunes/bench_X.yaml ...
+        assert tune == f"tunes/bench_{base.get(controller, controller)}.yaml", ts.command
+        spec = load_tune(REPO / tune)
+        assert spec.controller == controller
+        column = f"{base.get(controller, controller)}_tuned"
+        sc = load_scenario(REPO / "scenarios" / "hover_yaw.yaml", CONTROLLERS[column])
+        assert sc.controller.name == controller
+        assert dict(sc.controller.gains) == resolved
+        assert set(ts.gains) <= set(resolved) and ts.command.startswith("python -m quadmj.tune")

@@ -86,6 +86,37 @@ ablation) is one entry here. ``paper``: the seed paper's controller with its pri
 the onboard estimator's velocity; ``scenario``: as written. The matrix is a sweep over this
 controller axis (a ``cases`` axis, quadmj.experiments.spec)."""
 
+_TUNED_BASE = {
+    "hierarchical_blf": "paper",
+    "lee_oracle": "lee_oracle",
+    "lee_estimated": "lee_estimated",
+    "lee_ins": "lee_ins",
+}
+
+
+def tuned_columns(vehicle: str = "paper") -> dict[str, Column]:
+    """``<column>_tuned`` for each stored tuned set (``tunes/tuned/<vehicle>/``, made by the
+    ``tunes/bench_*.yaml`` tunes: the same training set and budget for every controller; see
+    docs/tuning.md)."""
+    from quadmj.experiments.tune import tuned_sets
+
+    sets = tuned_sets(vehicle)
+    order = [c for c in _TUNED_BASE if c in sets] + sorted(set(sets) - set(_TUNED_BASE))
+    out: dict[str, Column] = {}
+    for controller in order:
+        ts = sets[controller]
+        base = _TUNED_BASE.get(controller, controller)
+        out[f"{base}_tuned"] = Column(
+            ts.overrides,
+            f"{controller} with the gains tuned for the {vehicle} vehicle by the same protocol "
+            f"and budget as every *_tuned column (tunes/{ts.path.parent.parent.name}/"
+            f"{vehicle}/{ts.path.name})",
+        )
+    return out
+
+
+COLUMNS.update(tuned_columns())
+
 CONTROLLERS: dict[str, tuple[str, ...]] = {k: c.overrides for k, c in COLUMNS.items()}
 """Column name -> ``--set`` overrides (a view of :data:`COLUMNS`)."""
 
