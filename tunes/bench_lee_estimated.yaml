@@ -6,7 +6,6 @@ description: >
   the attitude loop keeps its defaults. The same budget as every bench_* tune.
 controller: lee_estimated
 scenarios: [../scenarios/turbulence.yaml, ../scenarios/noise_gnss.yaml]
-set: [duration=6]
 seeds: 2
 search:
   kx: {low: 0.5, high: 200.0, log: true}
