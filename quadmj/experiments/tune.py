@@ -726,7 +726,8 @@ class Evaluation:
       per_scenario: scenario -> per objective the aggregate over its runs, the passed and
         completed fractions.
       run_values: per objective, per run (plan order) the penalised value.
-      outcomes: per run: completed / early / failed; passed: per run.
+      outcomes: per run: completed / early / failed; passed: per run; statuses: per run, the
+        record's status (pass, fail, refused, error).
     """
 
     values: list[float]
@@ -799,12 +800,13 @@ def make_sampler(spec: TuneSpec) -> optuna.samplers.BaseSampler:
     )
 
 
-def new_study(spec: TuneSpec) -> optuna.Study:
-    """An in-memory study with trial 0 (the defaults) queued."""
+def new_study(spec: TuneSpec, storage: Any = None) -> optuna.Study:
+    """A study (in memory unless ``storage`` is given) with trial 0 (the defaults) queued."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(
+        storage=storage,
         sampler=make_sampler(spec),
         directions=[cast(Any, o.direction) for o in spec.objectives],
         study_name=spec.name,
@@ -828,6 +830,8 @@ class TuneResult:
 
     spec: TuneSpec
     study: Any
+    storage: Any
+    """The study's (in-memory) storage."""
     trials: list[TrialResult]
     best: list[int]
     """The trial numbers of the best (one) or of the Pareto front (several objectives)."""
@@ -919,7 +923,10 @@ def run_tune(
         all_records.extend(records)
         return records
 
-    study = new_study(spec)
+    import optuna
+
+    storage = optuna.storages.InMemoryStorage()
+    study = new_study(spec, storage)
     dists = {p.name: p.distribution() for p in spec.params}
     results: list[TrialResult] = []
     try:
@@ -965,6 +972,7 @@ def run_tune(
     return TuneResult(
         spec=spec,
         study=study,
+        storage=storage,
         trials=results,
         best=front,
         chosen=chosen,

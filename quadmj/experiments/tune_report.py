@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import math
+import os
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -349,15 +349,15 @@ def export_study(result: TuneResult, out: Path) -> Path:
     from optuna.storages.journal import JournalFileBackend, JournalStorage
 
     path = out / "study.journal"
-    tmp = out / f".study.journal.{__import__('os').getpid()}.tmp"
+    tmp = out / f".study.journal.{os.getpid()}.tmp"
     tmp.unlink(missing_ok=True)
     storage = JournalStorage(JournalFileBackend(str(tmp)))
     optuna.copy_study(
         from_study_name=result.study.study_name,
-        from_storage=result.study._storage,
+        from_storage=result.storage,
         to_storage=storage,
     )
-    __import__("os").replace(tmp, path)
+    os.replace(tmp, path)
     return path
 
 
@@ -408,7 +408,3 @@ def write_outputs(result: TuneResult, out: Path, command: str, plots: bool = Tru
     if plots:
         written += plot_tune(result, out)
     return written
-
-
-def _finite(v: Any) -> bool:
-    return isinstance(v, int | float) and math.isfinite(v)
