@@ -114,8 +114,31 @@ def test_a_sigkilled_pool_worker_costs_nothing(lost, tmp_path):
     os.kill(workers[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err.decode()
-    assert b"a worker was lost (killed by SIGKILL)" in err and b"running it again" in err
+    assert b"warning: a worker was lost (killed by SIGKILL)" in err and b"running it again" in err
     _compare(pq.read_table(reference), pq.read_table(out / "results.parquet"))
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_no_worker_outlives_a_sigkilled_sweep(tmp_path):
+    """Killed in the middle of runs of minutes, the sweep takes its workers with it at once."""
+    path = tmp_path / "long.yaml"
+    path.write_text(
+        f"name: long\nscenarios: [{SCENARIOS / 'noise_mocap.yaml'}]\n"
+        "axes: {duration: [0.2, 600, 601]}\n"
+    )
+    out = tmp_path / "parent_killed"
+    proc = _sweep(path, out, "--jobs", "2", "--no-progress")
+    _wait_for(lambda: _lines(out / "journal.jsonl") >= 1, what="a finished run")
+    time.sleep(0.5)  # both workers are in a long run now
+    workers = [p for p in _descendants(proc.pid) if b"spawn_main" in _cmdline(p)]
+    assert len(workers) == 2
+    proc.kill()
+    proc.communicate(timeout=30)
+    _wait_for(
+        lambda: not [p for p in workers if b"spawn_main" in _cmdline(p)],
+        timeout=10,
+        what="the workers of a killed sweep to end",
+    )
 
 
 def test_a_run_lost_more_often_than_the_retries_is_an_error_row(lost, tmp_path):
@@ -274,3 +297,16 @@ def test_bad_retries_and_run_timeout_are_one_line_exit_2(lost, tmp_path, capsys,
     assert bench_main(["--scenarios", str(SCENARIOS / "wind_1n.yaml"), *flags]) == 2
     err = capsys.readouterr().err
     assert err.startswith(expected) and err.count("\n") == 1, err
+
+
+def test_a_bench_cell_past_the_timeout_is_an_error_cell(tmp_path, capsys):
+    from quadmj.bench import main as bench_main
+
+    out = tmp_path / "bench"
+    argv = ["--scenarios", str(SCENARIOS / "yaw_drift_120s.yaml"), "--controllers", "scenario"]
+    code = bench_main([*argv, "--run-timeout", "2", "--no-plots", "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 3 and err.count("\n") == 1, err
+    assert "yaw_drift_120s x scenario: error: stopped at the run time limit of 2 s" in err
+    md = (out / "results.md").read_text()
+    assert "**ERROR** (stopped at the run time limit of 2 s (--run-timeout))" in md
