@@ -320,6 +320,14 @@ def test_multi_objective_pareto_front(tmp_path):
     )
 
 
+def test_gains_mapping_leaves_out_what_equals_the_defaults():
+    from quadmj.experiments.tune import gains_mapping
+
+    spec = _synthetic_spec()
+    assert gains_mapping(spec, {"kp": 160.0, "kd": 20.0}) == {}  # 160 broadcast is the default
+    assert gains_mapping(spec, {"kp": 100.0, "kd": 20.0}) == {"kp": 100.0}
+
+
 def test_best_yaml_is_accepted_by_set_and_by_a_scenario_file(tmp_path):
     import yaml
 

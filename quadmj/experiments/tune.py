@@ -622,9 +622,10 @@ def gains_mapping(spec: TuneSpec, params: Mapping[str, Any]) -> dict[str, Any]:
     from quadmj.controllers import registry
 
     cls = registry.get(spec.controller)
-    resolved = {**_plain(spec.base_gains), **trial_gains(spec, params)}
-    defaults = _plain(cls.validate_gains({}))
-    return {k: v for k, v in resolved.items() if _plain({k: defaults[k]})[k] != v}
+    given = {**_plain(spec.base_gains), **trial_gains(spec, params)}
+    resolved = cls.validate_gains(given)  # a broadcast value as the vector it resolves to
+    defaults = cls.validate_gains({})
+    return {k: given[k] for k in given if resolved[k] != defaults[k]}
 
 
 def plan_trials(

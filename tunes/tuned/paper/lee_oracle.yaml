@@ -1,4 +1,4 @@
-# Tuned gains of lee_oracle: trial 19 of tune 'bench_lee_oracle' (mean position_error_rms_m 0.0724 on
+# Tuned gains of lee_oracle: trial 19 of tune 'bench_lee_oracle' (mean position_error_rms_m 0.07397 on
 # 2 scenario(s) x 2 training seed(s)).
 # Made by: python -m quadmj.tune tunes/bench_lee_oracle.yaml --out runs/tune_bench/lee_oracle --jobs 2 --no-progress
 # A controller.gains mapping (the gains that differ from the controller's defaults). Use:
