@@ -98,7 +98,7 @@ def tuned_columns(vehicle: str = "paper") -> dict[str, Column]:
     """``<column>_tuned`` for each stored tuned set (``tunes/tuned/<vehicle>/``, made by the
     ``tunes/bench_*.yaml`` tunes: the same training set and budget for every controller; see
     docs/tuning.md)."""
-    from quadmj.experiments.tune import tuned_sets
+    from quadmj.experiments.tuned import tuned_sets
 
     sets = tuned_sets(vehicle)
     order = [c for c in _TUNED_BASE if c in sets] + sorted(set(sets) - set(_TUNED_BASE))
