@@ -14,14 +14,13 @@ from quadmj.experiments.tune import (
     TuneResult,
     TuneSpec,
     aggregate,
-    build_parser,
     gains_mapping,
     load_tune,
-    main,
     run_tune,
     run_value,
     tune_from_dict,
 )
+from quadmj.experiments.tune_cli import build_parser, main
 
 __all__ = [
     "TEST_SEED_OFFSET",

@@ -27,13 +27,13 @@ from quadmj.experiments.tune import (
     aggregate,
     gain_overrides,
     load_tune,
-    main,
     run_tune,
     run_value,
     trial_gains,
     tune_from_dict,
 )
 from quadmj.experiments.tune_report import best_yaml, trial_rows, write_outputs
+from quadmj.tune import main
 
 REPO = Path(__file__).resolve().parent.parent
 SMOKE = REPO / "tunes" / "smoke.yaml"
