@@ -174,6 +174,54 @@ def _simulate(
         raise _input_error(exc, source, overrides) from exc
 
 
+def _run_batched(ready, size: int, overrides: Sequence[str], out: Path | None, stop, report):
+    """``--batch N``: the ready scenarios N at a time through :func:`quadmj.batch.run_batch`,
+    each run's outputs written as :func:`_simulate` writes them (nothing for a failed run)."""
+    from contextlib import ExitStack
+
+    from quadmj.batch import run_batch
+    from quadmj.outputs import RunInterrupted, RunOutputs
+    from quadmj.plant import ModelError
+
+    results = []
+    for lo in range(0, len(ready), size):
+        part = ready[lo : lo + size]
+        with ExitStack() as stack:
+            pairs = (
+                [stack.enter_context(RunOutputs(out, sc.name)) for _, sc in part]
+                if out is not None
+                else None
+            )
+            got = run_batch(
+                [sc for _, sc in part],
+                batch=size,
+                recordings=None if pairs is None else [o.rrd_tmp for o in pairs],
+                run_ids=None if pairs is None else [o.run_id for o in pairs],
+                errors="return",
+                interrupt=stop,
+            )
+            if signum := stop():
+                raise RunInterrupted(signum, None)
+            for k, ((path, _), result) in enumerate(zip(part, got, strict=True)):
+                if isinstance(result, BaseException):
+                    exc = result
+                    if isinstance(exc, InitialStateError | ConfigError | ModelError):
+                        exc = _input_error(exc, path.name, overrides)
+                    report.fail(path.name, exc, context=path.name)
+                    continue
+                if pairs is not None:
+                    try:
+                        pairs[k].commit(result.to_json())
+                    except OSError as exc:
+                        report.fail(path.name, exc, context=f"{path.name}: writing to --out {out}")
+                        continue
+                results.append(result)
+                report.done(path.name, result.exit_code)
+                if result.termination.early:
+                    print(f"{path.name}: stopped early: {result.message}", file=sys.stderr)
+    return results
+
+
 def write_outputs(result, out: Path) -> tuple[Path, Path]:
     """Writes ``<name>.metrics.json`` and ``<name>.rrd`` of a finished run with its episode
     (``run(..., keep_episode=True)``) into ``out``, as a pair (quadmj.outputs)."""
@@ -209,6 +257,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("runs"), help="output directory (runs/)")
     p.add_argument("--no-record", action="store_true", help="write no .rrd or metrics files")
     p.add_argument("--json", action="store_true", help="print the metrics JSON, not the table")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=1,
+        metavar="N",
+        help="with a directory: advance N runs together in this process (quadmj.batch; "
+        "default 1 = off, one run after the other); not with --spawn/--connect",
+    )
     p.add_argument(
         "--record-rate",
         type=float,
@@ -291,7 +347,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     from quadmj import preflight
     from quadmj.scenario import error_source, load_scenario
 
+    from quadmj.batch import check_batch
+
     batch = _Batch(debug=args.debug or _cli.debug_requested([]))
+    batch_size = check_batch(args.batch)
     files = _scenario_files(args.target)
     out = None if args.no_record else args.out
     overrides = args.overrides
@@ -356,7 +415,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     from quadmj.outputs import stop_signals
 
     results = []
+    if batch_size > 1 and live is not None:
+        raise ConfigError("--batch", "live viewing (--spawn/--connect) shows one run at a time")
     with stop_signals() as stop:
+        if batch_size > 1:
+            results = _run_batched(ready, batch_size, overrides, out, stop, batch)
+            ready = []
         for path, sc in ready:
             try:
                 result = _simulate(

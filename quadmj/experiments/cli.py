@@ -90,6 +90,15 @@ def sweep_parser() -> argparse.ArgumentParser:
         "runs, or all runs",
     )
     _add_worker_flags(p)
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=1,
+        metavar="N",
+        help="runs a worker advances together in one process (quadmj.batch; default 1 = off); "
+        "the batches are N consecutive runs of the plan, so the table is the same for any "
+        "--jobs and for Ray",
+    )
     p.add_argument("--no-plots", action="store_true", help="write no PNG plots")
     bar = p.add_mutually_exclusive_group()
     bar.add_argument(
@@ -125,6 +134,9 @@ def sweep_main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError("--jobs", f"expected a positive integer, got {args.jobs}")
         retries = check_retries(args.retries)
         run_timeout = check_run_timeout(args.run_timeout)
+        from quadmj.batch import check_batch
+
+        batch = check_batch(args.batch)
         from quadmj.resources import resolve_sweep_target
 
         sweep = load_sweep(resolve_sweep_target(args.file))  # a path, else a bundled sweep
@@ -152,6 +164,7 @@ def sweep_main(argv: Sequence[str] | None = None) -> int:
             command=shlex.join(["python", "-m", "quadmj.sweep", *raw]),
             retries=retries,
             run_timeout=run_timeout,
+            batch=batch,
         )
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)

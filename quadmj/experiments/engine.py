@@ -31,7 +31,7 @@ from quadmj.experiments.executors import (
 from quadmj.experiments.journal import Journal
 from quadmj.experiments.plan import RunSpec, ScenarioFile, read_scenario
 from quadmj.experiments.records import RECORD_MODES, unfinished_record
-from quadmj.experiments.worker import Task
+from quadmj.experiments.worker import Task, run_group, run_group_batched
 
 
 def groups_of(tasks: Sequence[Task], size: int = 1) -> list[list[Task]]:
@@ -84,6 +84,7 @@ def execute_runs(
     run_timeout: float | None = None,
     executor: Executor | None = None,
     group_size: int = 1,
+    batch: int = 1,
 ) -> list[dict[str, Any]]:
     """Runs (or resumes) the runs; returns one record per run, in run order.
 
@@ -104,7 +105,16 @@ def execute_runs(
       executor: an executor to use (and leave open, e.g. a tuner's pool across batches); None:
         one made from ``jobs``, ``ray``, ``retries`` and ``run_timeout``, closed at the end.
       group_size: runs handed to a worker at once (1: one by one).
+      batch: runs a worker advances together (:mod:`quadmj.batch`; 1: off, the single path).
+        Above 1 the groups are ``batch`` consecutive runs of the plan (not of the job count),
+        run by :func:`~quadmj.experiments.worker.run_group_batched` on an executor made here
+        (a given ``executor`` keeps its own group runner and gets groups of ``batch``).
     """
+    from quadmj.batch import check_batch
+
+    batch = check_batch(batch)
+    if batch > 1:
+        group_size = batch
     if record not in RECORD_MODES:
         raise ConfigError("--record", f"expected one of {', '.join(RECORD_MODES)}, got {record!r}")
     retries = check_retries(retries)
@@ -145,11 +155,14 @@ def execute_runs(
             )
         )
     own = executor is None
+    runner = run_group_batched if batch > 1 else run_group
     if executor is None:
         if ray in (None, False) and len(tasks) <= 1 and run_timeout is None:
-            executor = Serial()  # one run: no pool to start
+            executor = Serial(runner)  # one run: no pool to start
         else:
-            executor = make_executor(jobs, ray, retries=retries, run_timeout=run_timeout)
+            executor = make_executor(
+                jobs, ray, retries=retries, run_timeout=run_timeout, group_runner=runner
+            )
     bar = None
     if tasks:
         from tqdm import tqdm

@@ -37,12 +37,13 @@ def run_sweep(
     retries: int = DEFAULT_RETRIES,
     run_timeout: float | None = None,
     executor: Executor | None = None,
+    batch: int = 1,
 ) -> dict[str, Any]:
     """Plans, executes (resuming from ``out/journal.jsonl``) and writes every output: the
     results table, ``summary.json``, ``summary.md`` and the plots.
 
     Args:
-      jobs, ray, record, progress, retries, run_timeout, executor: as for
+      jobs, ray, record, progress, retries, run_timeout, executor, batch: as for
         :func:`~quadmj.experiments.engine.execute_runs`.
       plots: write the PNG plots.
       command: the command shown in the summary.
@@ -69,6 +70,7 @@ def run_sweep(
         retries=retries,
         run_timeout=run_timeout,
         executor=executor,
+        batch=batch,
     )
     rows = table_rows(runs, records)
     table = to_table(rows)

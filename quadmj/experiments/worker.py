@@ -70,51 +70,51 @@ def warm_up() -> None:
     import quadmj.simulate  # noqa: F401  (the expensive import, done once per worker)
 
 
-def execute(task: Task) -> dict[str, Any]:
-    """Runs one task; returns its record (a plain JSON-able dict, see :func:`_record`)."""
-    from quadmj.errors import InitialStateError
-    from quadmj.plant import ModelError
+def _prepare(task: Task):
+    """The task's scenario and, when it records, (final path, temporary path) of its ``.rrd``."""
     from quadmj.scenario import load_scenario_dict
-    from quadmj.simulate import run
 
-    t0 = time.perf_counter()
-    rec: dict[str, Any] = {"key": task.key, "status": "refused", "passed": False}
+    scenario = load_scenario_dict(task.doc, task.source, Path(task.base_dir), task.overrides)
     rpath: Path | None = None
     tmp: Path | None = None
-    try:
-        scenario = load_scenario_dict(task.doc, task.source, Path(task.base_dir), task.overrides)
-        if task.record != "none":
-            assert task.record_dir is not None
-            rdir = Path(task.record_dir)
-            rdir.mkdir(parents=True, exist_ok=True)
-            rpath = rdir / f"{scenario.name}-{task.key[:16]}.rrd"
-            tmp = rdir / f".{rpath.name}.{process_tag()}.tmp"
-        result = run(
-            scenario, progress=False, models=_MODELS, keep_episode=task.series, recording=tmp
-        )
-    except Exception as exc:
-        if tmp is not None:
-            tmp.unlink(missing_ok=True)
-        if not isinstance(exc, ConfigError | InitialStateError | ModelError):
-            # a bug (e.g. an exception in a controller): a result of status "error", retried
-            # on resume; the sweep exits 3
-            rec["status"] = "error"
-            message = f"error: {type(exc).__name__}: {' '.join(str(exc).split())}"
-        else:
-            reason = exc.message if isinstance(exc, ConfigError) else str(exc)
-            if isinstance(exc, ConfigError) and exc.key:
-                reason = f"{exc.key}: {reason}"
-            message = f"refused: {' '.join(reason.split())}"
-        rec.update(
-            termination=None,
-            message=message,
-            metrics={},
-            violations=[],
-            wall_s=time.perf_counter() - t0,
-            startup_s=None,
-            recording=None,
-        )
-        return rec
+    if task.record != "none":
+        assert task.record_dir is not None
+        rdir = Path(task.record_dir)
+        rdir.mkdir(parents=True, exist_ok=True)
+        rpath = rdir / f"{scenario.name}-{task.key[:16]}.rrd"
+        tmp = rdir / f".{rpath.name}.{process_tag()}.tmp"
+    return scenario, rpath, tmp
+
+
+def _failed_record(rec: dict[str, Any], exc: BaseException, t0: float) -> dict[str, Any]:
+    from quadmj.errors import InitialStateError
+    from quadmj.plant import ModelError
+
+    if not isinstance(exc, ConfigError | InitialStateError | ModelError):
+        # a bug (e.g. an exception in a controller): a result of status "error", retried
+        # on resume; the sweep exits 3
+        rec["status"] = "error"
+        message = f"error: {type(exc).__name__}: {' '.join(str(exc).split())}"
+    else:
+        reason = exc.message if isinstance(exc, ConfigError) else str(exc)
+        if isinstance(exc, ConfigError) and exc.key:
+            reason = f"{exc.key}: {reason}"
+        message = f"refused: {' '.join(reason.split())}"
+    rec.update(
+        termination=None,
+        message=message,
+        metrics={},
+        violations=[],
+        wall_s=time.perf_counter() - t0,
+        startup_s=None,
+        recording=None,
+    )
+    return rec
+
+
+def _result_record(
+    task: Task, rec: dict[str, Any], result, rpath: Path | None, tmp: Path | None, t0: float
+) -> dict[str, Any]:
     rec.update(
         status="pass" if result.passed else "fail",
         passed=result.passed,
@@ -138,6 +138,74 @@ def execute(task: Task) -> dict[str, Any]:
     return rec
 
 
+def _new_record(task: Task) -> dict[str, Any]:
+    return {"key": task.key, "status": "refused", "passed": False}
+
+
+def execute(task: Task) -> dict[str, Any]:
+    """Runs one task; returns its record (a plain JSON-able dict, see :func:`_record`)."""
+    from quadmj.simulate import run
+
+    t0 = time.perf_counter()
+    rec = _new_record(task)
+    tmp: Path | None = None
+    try:
+        scenario, rpath, tmp = _prepare(task)
+        result = run(
+            scenario, progress=False, models=_MODELS, keep_episode=task.series, recording=tmp
+        )
+    except Exception as exc:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+        return _failed_record(rec, exc, t0)
+    return _result_record(task, rec, result, rpath, tmp, t0)
+
+
 def run_group(tasks: Sequence[Task]) -> list[dict[str, Any]]:
     """The default group runner: the tasks one after the other, one record each, in order."""
     return [execute(t) for t in tasks]
+
+
+def run_group_batched(tasks: Sequence[Task]) -> list[dict[str, Any]]:
+    """The batched group runner (``--batch N``): the group's runs advanced together in this
+    process by :func:`quadmj.batch.run_batch` (one batch of the whole group); one record each,
+    in order, equal to :func:`execute`'s of each task (timing columns aside)."""
+    from quadmj.batch import run_batch
+
+    t0 = time.perf_counter()
+    recs = [_new_record(t) for t in tasks]
+    out: list[dict[str, Any] | None] = [None] * len(tasks)
+    ready: list[tuple[int, Any, Path | None, Path | None]] = []
+    for k, task in enumerate(tasks):
+        tmp: Path | None = None
+        try:
+            scenario, rpath, tmp = _prepare(task)
+        except Exception as exc:
+            if tmp is not None:
+                tmp.unlink(missing_ok=True)
+            out[k] = _failed_record(recs[k], exc, t0)
+            continue
+        ready.append((k, scenario, rpath, tmp))
+    if ready:
+        series = any(tasks[k].series for k, *_ in ready)
+        results = run_batch(
+            [sc for _, sc, _, _ in ready],
+            batch=len(ready),
+            models=_MODELS,
+            keep_episode=series,
+            recordings=[tmp for *_, tmp in ready],
+            errors="return",
+        )
+        for (k, _, rpath, tmp), result in zip(ready, results, strict=True):
+            if isinstance(result, BaseException):
+                if tmp is not None:
+                    tmp.unlink(missing_ok=True)
+                out[k] = _failed_record(recs[k], result, t0)
+            else:
+                out[k] = _result_record(tasks[k], recs[k], result, rpath, tmp, t0)
+    # each record's wall time: its share of the group's
+    share = (time.perf_counter() - t0) / max(len(tasks), 1)
+    for rec in out:
+        assert rec is not None
+        rec["wall_s"] = share
+    return out  # type: ignore[return-value]

@@ -1,0 +1,440 @@
+"""Many runs in one process, advanced together: the batched closed loop (issue 24, part 1).
+
+:func:`run_batch` takes a list of scenarios and returns their :class:`~quadmj.simulate.Result`
+in the same order, each equal to ``simulate.run`` of that scenario alone (tests/test_batch.py
+holds them equal bit for bit on recorded runs, metrics and series). A batch is formed from
+consecutive scenarios of the list (``batch`` at a time), never from a job count, so the
+result of a run does not depend on which batch it falls in or on its position in it.
+
+What is batched and what is looped per vehicle (docs/performance.md has the measurements):
+
+* the **stages** of :mod:`quadmj.simulate` are reused per vehicle: :func:`~quadmj.simulate.build`,
+  ``_first_state`` and ``_Sinks`` (each run keeps its own plant, its own random streams, its own
+  online metrics and, optionally, its own recording), then ``_finish``;
+* the **loop** advances every vehicle of the batch by one physics step before any advances by
+  two (lockstep). Per step, for each vehicle: reference, sensors, controller on its ticks,
+  disturbance, the row; then the physics of every vehicle; then each vehicle's termination.
+  A vehicle that stops drops out; the others go on. A full chunk of a vehicle's rows goes to
+  its sinks as in the single path;
+* the **laws** (reference, sensors, estimator, controllers, disturbances) run in their scalar
+  form, looped per vehicle: that is the one source of truth of each law, and a user controller
+  needs no batched form. No law has an array form yet (see docs/performance.md: measured, a
+  batched loop over scalar laws gains nothing, and the array forms are the remaining work);
+* the **physics** is ``Plant.step`` per vehicle, serial. ``mujoco.rollout`` cannot be used as it
+  stands: after its ``mj_step`` the sensor data describe the state the step started from, and
+  the accelerometer the run needs is that of the new state with the command still held (a second
+  ``mj_forward`` per vehicle; see docs/performance.md for the measured options).
+
+A run that fails to build (bad input, an initial state outside the barrier) or raises in the
+loop (e.g. a controller bug) fails alone: with ``errors="return"`` its slot holds the exception,
+the other runs of its batch are unaffected.
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, Literal
+
+from quadmj.errors import ConfigError
+from quadmj.outputs import RunInterrupted
+from quadmj.plant import mujoco_warnings
+from quadmj.preflight import check_resources
+from quadmj.scenario import Scenario
+from quadmj.simulate import (
+    CHUNK_ROWS,
+    ModelCache,
+    Result,
+    Termination,
+    _End,
+    _finish,
+    _first_state,
+    _Sinks,
+    build,
+    state_termination,
+)
+from quadmj.types import Oracle
+
+DEFAULT_BATCH = 64
+"""Runs advanced together by :func:`run_batch` when no ``batch`` is given."""
+
+
+def check_batch(value: Any, flag: str = "--batch") -> int:
+    """A batch size: an integer >= 1 (1: every run alone, the single path).
+
+    Raises:
+      ConfigError: naming ``flag`` and the value (exit 2 on the command lines).
+    """
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigError(flag, f"expected an integer >= 1 (1 = off), got {value!r}")
+    return value
+
+
+class _Vehicle:
+    """One run inside a batch: its stages' objects and the loop's locals of
+    :func:`quadmj.simulate._loop` (the same names, the same order of operations)."""
+
+    __slots__ = (
+        "check_barrier",
+        "cmd",
+        "ctrl",
+        "d",
+        "dist",
+        "dist_zero",
+        "est",
+        "fly2",
+        "force",
+        "ground",
+        "gyro_truth",
+        "i_done",
+        "index",
+        "measure",
+        "meas",
+        "oracle",
+        "oracle_on",
+        "out",
+        "plant",
+        "pos",
+        "qpos",
+        "qvel",
+        "reason",
+        "ref",
+        "sample",
+        "sensordata",
+        "setup",
+        "sig",
+        "start",
+        "startup_s",
+        "sub",
+        "tick_b",
+        "tick_q",
+        "torque",
+        "warned",
+        "wall_ns",
+    )
+
+    def __init__(self, index: int, setup, first, out: _Sinks, startup_s: float) -> None:
+        sc, plant, ctrl = setup.scenario, setup.plant, setup.controller
+        self.index = index
+        self.setup, self.out, self.plant, self.ctrl = setup, out, plant, ctrl
+        self.startup_s = startup_s
+        self.d = d = plant.data
+        qa, va = plant.qpos_adr, plant.dof_adr
+        self.sub = sc.control_substeps
+        fly = sc.termination.fly_away_m
+        self.fly2 = fly * fly
+        self.ground = sc.termination.ground_z
+        self.check_barrier = sc.termination.check_barrier and ctrl.has_barrier
+        self.dist = setup.disturbances
+        self.dist_zero = self.dist.is_zero
+        self.oracle_on = bool(ctrl.enabled_oracle)
+        self.ref, self.meas, self.oracle = first.ref, first.meas, first.oracle
+        self.tick_q, self.tick_b = first.tick_q, first.tick_b
+        self.est = ctrl.estimator
+        self.gyro_truth = setup.sensors.gyro_bias_getter()
+        zero3 = (0.0, 0.0, 0.0)
+        self.force = self.torque = zero3
+        self.cmd: tuple = (0.0, 0.0, 0.0, 0.0)
+        self.sig: tuple = ()
+        self.reason: Termination | None = None
+        self.sample, self.measure = setup.trajectory.sample, setup.sensors.measure
+        self.sensordata = d.sensordata
+        self.qpos = d.qpos[qa : qa + 7]
+        self.qvel = d.qvel[va : va + 6]
+        self.pos = self.qpos.tolist()
+        self.start = 0  # the first row of the chunk being filled
+        self.warned: list[str] = []
+        self.i_done = -1  # the last row recorded
+        self.wall_ns = 0  # time spent on this vehicle alone (its laws and its physics)
+
+    def before_physics(self, i: int, dt: float) -> bool:
+        """Row i (``simulate._loop``'s steps 1-4); False: the barrier was crossed (stop)."""
+        t = i * dt
+        pos = self.pos
+        ctrl = self.ctrl
+        vel = self.qvel.tolist()
+        if i:
+            self.ref = self.sample(t)
+            self.meas = self.measure(i, t, self.sensordata)
+        if i % self.sub == 0:
+            self.tick_q = (pos[3], pos[4], pos[5], pos[6])
+            if self.oracle_on:
+                self.oracle = Oracle((vel[0], vel[1], vel[2]), self.tick_q)
+            t0 = time.perf_counter_ns()
+            self.cmd = ctrl.step(self.meas, self.ref, self.oracle)
+            self.out.ticks_ns.append(time.perf_counter_ns() - t0)
+            self.sig = ctrl.signals()
+            self.tick_b = self.gyro_truth()
+        plant = self.plant
+        if not self.dist_zero:
+            self.force, self.torque = self.dist.sample(t)
+            plant.set_disturbance(self.force, self.torque)
+        cmd = self.cmd
+        plant.set_controls(cmd)
+        rp, rv, ra, _, ryaw, _ = self.ref
+        _, mp, mf, mw = self.meas
+        est = self.est
+        out = self.out
+        out.pack_row(
+            out.rows,  # type: ignore[arg-type]  # an ndarray is a writable buffer
+            (i - self.start) * out.row_bytes,
+            *pos,
+            *vel,
+            *rp,
+            *rv,
+            *ra,
+            ryaw,
+            *mp,
+            *mf,
+            *mw,
+            *est.quaternion,
+            *est.bias,
+            *est.innovation,
+            *self.tick_b,
+            *self.tick_q,
+            *cmd,
+            *plant.forces,
+            *self.force,
+            *self.torque,
+            *plant.gyro_torque,
+            *self.sig,
+        )
+        self.i_done = i
+        if self.check_barrier and ctrl.barrier_crossed():
+            self.reason = Termination.BARRIER_CROSSED
+            return False
+        return True
+
+    def after_physics(self) -> bool:
+        """Termination on x_{i+1} (``simulate._loop``'s step 5); False: stop."""
+        self.pos = pos = self.qpos.tolist()
+        rp = self.ref[0]
+        ex, ey, ez = pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2]
+        e2 = ex * ex + ey * ey + ez * ez
+        ground = self.ground
+        warned = self.warned
+        if (
+            warned
+            or not (e2 <= self.fly2 and e2 - e2 == 0.0)
+            or (ground is not None and (pos[2] < ground or self.d.ncon))
+        ):
+            stop = state_termination(self.plant, pos, rp, self.fly2, ground, bool(warned))
+            if stop is not None:
+                self.reason = stop
+                return False
+        return True
+
+    def flush_to(self, i: int) -> None:
+        """Rows ``start .. i`` to the sinks; the next chunk starts at i + 1."""
+        self.out.flush(self.start, i + 1 - self.start)  # (outside the vehicle's loop time)
+        self.start = i + 1
+
+
+def _lockstep(
+    vehicles: list[_Vehicle],
+    dt: float,
+    interrupt: Callable[[], int | None] | None,
+) -> dict[int, BaseException]:
+    """Advances the vehicles together to their ends; returns the exceptions of those that raised
+    (by vehicle index). Sets each vehicle's ``reason`` (None: it raised)."""
+    failed: dict[int, BaseException] = {}
+    active = [v for v in vehicles if v.out.n_steps > 0]
+    for v in vehicles:
+        if v.out.n_steps == 0:
+            v.reason = Termination.COMPLETED
+    perf = time.perf_counter_ns
+    i = 0
+    with mujoco_warnings() as warned:
+        while active:
+            stepping: list[_Vehicle] = []
+            for v in active:
+                t0 = perf()
+                try:
+                    go = v.before_physics(i, dt)
+                except struct.error as exc:
+                    failed[v.index] = ValueError(
+                        f"step {i}: cannot record the row ({exc}); controller '{v.ctrl.name}' "
+                        f"must return {v.out.n_signals} floats from signals() (signal_sizes, see "
+                        "tick_signals) and 4 from update()"
+                    )
+                    go = None
+                except Exception as exc:  # this run fails alone
+                    failed[v.index] = exc
+                    go = None
+                v.wall_ns += perf() - t0
+                if go:
+                    stepping.append(v)
+                elif go is False:
+                    v.flush_to(i)
+            survivors: list[_Vehicle] = []
+            for v in stepping:
+                t0 = perf()
+                n_warned = len(warned)
+                v.plant.step()
+                if len(warned) > n_warned:  # MuJoCo's warnings of this vehicle's step
+                    v.warned.extend(warned[n_warned:])
+                    del warned[n_warned:]
+                go = v.after_physics()
+                v.wall_ns += perf() - t0
+                if not go:
+                    v.flush_to(i)
+                    continue
+                if i + 1 == v.out.n_steps:  # the last row: the last chunk
+                    v.reason = Termination.COMPLETED
+                    v.flush_to(i)
+                    continue
+                if i + 1 - v.start == v.out.chunk:
+                    v.flush_to(i)
+                survivors.append(v)
+            active = survivors
+            i += 1
+            if interrupt is not None and i % CHUNK_ROWS == 0 and (signum := interrupt()):
+                raise RunInterrupted(signum, i * dt)
+    return failed
+
+
+def _end(v: _Vehicle) -> _End:
+    assert v.reason is not None
+    n_rows = v.i_done + 1 if v.out.n_steps else 0
+    return _End(v.reason, n_rows, list(v.warned), max(v.wall_ns, 0) / 1e9)
+
+
+def _run_one_batch(
+    scenarios: Sequence[Scenario],
+    models: ModelCache | None,
+    keep_episode: bool,
+    recordings: Sequence[Any] | None,
+    run_ids: Sequence[str | None] | None,
+    interrupt: Callable[[], int | None] | None,
+    chunk_rows: int,
+) -> list[Result | BaseException]:
+    slots: list[Result | BaseException | None] = [None] * len(scenarios)
+    vehicles: list[_Vehicle] = []
+    for k, sc in enumerate(scenarios):
+        t_start = time.perf_counter()
+        try:
+            if keep_episode:
+                check_resources([sc], [sc.source_path.name], None, in_memory=True)
+            setup = build(sc, models)
+            every = 1
+            if recordings is not None and recordings[k] is not None:
+                from quadmj.simulate import record_every
+
+                every = record_every(sc, getattr(sc, "record_rate", None))
+            first = _first_state(setup)
+            rec = None if recordings is None else recordings[k]
+            run_id = None if run_ids is None else run_ids[k]
+            out = _Sinks(setup, chunk_rows, keep_episode, rec, every, (), run_id, None)
+        except Exception as exc:
+            slots[k] = exc
+            continue
+        vehicles.append(_Vehicle(k, setup, first, out, time.perf_counter() - t_start))
+    dts = {v.setup.scenario.timestep for v in vehicles}
+    # vehicles of one lockstep share the physics step (their rows are the same instants)
+    for dt in sorted(dts):
+        group = [v for v in vehicles if v.setup.scenario.timestep == dt]
+        try:
+            failed = _lockstep(group, dt, interrupt)
+        except BaseException:
+            for v in group:
+                v.out.abort()
+            raise
+        for v in group:
+            if v.index in failed:
+                v.out.abort()
+                slots[v.index] = failed[v.index]
+                continue
+            try:
+                slots[v.index] = _finish(v.setup, v.out, _end(v), v.startup_s)
+            except Exception as exc:
+                v.out.abort()
+                slots[v.index] = exc
+    assert all(s is not None for s in slots)
+    return slots  # type: ignore[return-value]
+
+
+def run_batch(
+    scenarios: Sequence[Scenario],
+    *,
+    batch: int = DEFAULT_BATCH,
+    models: ModelCache | None = None,
+    keep_episode: bool = False,
+    recordings: Sequence[Any] | None = None,
+    run_ids: Sequence[str | None] | None = None,
+    errors: Literal["raise", "return"] = "raise",
+    interrupt: Callable[[], int | None] | None = None,
+    chunk_rows: int = CHUNK_ROWS,
+) -> list[Any]:
+    """Runs many scenarios, ``batch`` at a time advanced together; their results in order.
+
+    Args:
+      scenarios: validated scenarios (``quadmj.scenario.load_scenario``), in any mix.
+      batch: runs advanced together (>= 1; 1: one after the other, each by ``simulate.run``).
+      models: optional cache of compiled models shared by the runs (``simulate.compile_models``);
+        None: a cache for this call (every plant compiles once).
+      keep_episode: keep every row in each ``Result.episode`` (False, the default: the meta
+        only; the metrics never need the rows).
+      recordings: optional per-scenario ``.rrd`` paths (None entries: no recording), written
+        at each scenario's ``record_rate``.
+      run_ids: optional per-scenario ``meta["run_id"]`` (quadmj.outputs).
+      errors: ``"raise"``: the first failed run's exception is raised after its batch (the
+        results of the batch are lost); ``"return"``: its slot holds the exception.
+      interrupt: polled every ``CHUNK_ROWS`` steps; a signal number raises ``RunInterrupted``.
+      chunk_rows: rows per chunk handed to a run's sinks.
+
+    Returns:
+      One :class:`~quadmj.simulate.Result` (or, with ``errors="return"``, an exception) per
+      scenario, in order, each equal to ``simulate.run`` of that scenario.
+
+    Raises:
+      ValueError: ``batch`` is not an integer >= 1, or ``errors`` is unknown.
+    """
+    try:
+        check_batch(batch, "batch")
+    except ConfigError as exc:
+        raise ValueError(f"batch: {exc.message}") from None
+    if errors not in ("raise", "return"):
+        raise ValueError(f"errors: expected 'raise' or 'return', got {errors!r}")
+    for what, per in (("recordings", recordings), ("run_ids", run_ids)):
+        if per is not None and len(per) != len(scenarios):
+            raise ValueError(f"{what}: expected one entry per scenario, got {len(per)}")
+    cache: ModelCache = {} if models is None else models
+    results: list[Any] = []
+    for lo in range(0, len(scenarios), batch):
+        part = scenarios[lo : lo + batch]
+        recs = None if recordings is None else recordings[lo : lo + batch]
+        ids = None if run_ids is None else run_ids[lo : lo + batch]
+        if batch == 1:  # the single path, exactly
+            from quadmj.simulate import run
+
+            out: list[Any] = []
+            for k, sc in enumerate(part):
+                try:
+                    out.append(
+                        run(
+                            sc,
+                            progress=False,
+                            models=cache,
+                            keep_episode=keep_episode,
+                            recording=None if recs is None else recs[k],
+                            interrupt=interrupt,
+                            run_id=None if ids is None else ids[k],
+                            chunk_rows=chunk_rows,
+                        )
+                    )
+                except RunInterrupted:
+                    raise
+                except Exception as exc:
+                    out.append(exc)
+        else:
+            out = _run_one_batch(part, cache, keep_episode, recs, ids, interrupt, chunk_rows)
+        if errors == "raise":
+            for r in out:
+                if isinstance(r, BaseException):
+                    raise r
+        results.extend(out)
+    return results
+
+
+__all__ = ["DEFAULT_BATCH", "check_batch", "run_batch"]
