@@ -89,8 +89,8 @@ class _Vehicle:
         "gyro_truth",
         "i_done",
         "index",
-        "measure",
         "meas",
+        "measure",
         "oracle",
         "oracle_on",
         "out",
@@ -110,8 +110,8 @@ class _Vehicle:
         "tick_b",
         "tick_q",
         "torque",
-        "warned",
         "wall_ns",
+        "warned",
     )
 
     def __init__(self, index: int, setup, first, out: _Sinks, startup_s: float) -> None:

@@ -345,9 +345,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if isinstance(args, int):  # --help (0) or a usage error (2, message already printed)
         return args
     from quadmj import preflight
-    from quadmj.scenario import error_source, load_scenario
-
     from quadmj.batch import check_batch
+    from quadmj.scenario import error_source, load_scenario
 
     batch = _Batch(debug=args.debug or _cli.debug_requested([]))
     batch_size = check_batch(args.batch)
