@@ -32,6 +32,7 @@ the other runs of its batch are unaffected.
 
 from __future__ import annotations
 
+import math
 import struct
 import time
 from collections.abc import Callable, Sequence
@@ -89,6 +90,7 @@ class _Vehicle:
         "gyro_truth",
         "i_done",
         "index",
+        "index_in_group",
         "meas",
         "measure",
         "oracle",
@@ -117,6 +119,7 @@ class _Vehicle:
     def __init__(self, index: int, setup, first, out: _Sinks, startup_s: float) -> None:
         sc, plant, ctrl = setup.scenario, setup.plant, setup.controller
         self.index = index
+        self.index_in_group = 0
         self.setup, self.out, self.plant, self.ctrl = setup, out, plant, ctrl
         self.startup_s = startup_s
         self.d = d = plant.data
@@ -294,6 +297,207 @@ def _lockstep(
     return failed
 
 
+def _array_key(v: _Vehicle) -> tuple | None:
+    """What vehicles must share to run with the array laws (quadmj.batch_laws); None: this
+    vehicle's laws have no array form (it runs in the per-vehicle lockstep)."""
+    from quadmj.batch_laws import blf_signature, sensor_signature
+
+    blf = blf_signature(v.ctrl)
+    if blf is None:
+        return None
+    sc = v.setup.scenario
+    try:
+        sens = sensor_signature(sc.sensors, sc.timestep)
+    except ValueError:
+        return None
+    pl = v.plant.layout
+    return (blf, sens, (pl.position, pl.accelerometer, pl.gyro), v.out.n_steps, v.out.chunk, v.sub)
+
+
+def _ref_key(v: _Vehicle) -> Any:
+    sc = v.setup.scenario
+    try:
+        return (repr(sorted(dict(sc.reference).items())), repr(sc.reference_origin))
+    except TypeError:
+        return ("own", v.index)
+
+
+def _array_lockstep(
+    vehicles: list[_Vehicle], dt: float, interrupt: Callable[[], int | None] | None
+) -> dict[int, BaseException]:
+    """The lockstep of vehicles that share an :func:`_array_key`: the reference (once per
+    distinct reference), the sensors, the estimator, the controller, the rows and the
+    termination as array code over the batch; the physics and the command write
+    (``Plant.set_controls``, ``Plant.step``) and the disturbances per vehicle. Every vehicle's
+    rows, order of operations and random draws are those of ``simulate._loop``."""
+    import numpy as np
+
+    from quadmj.batch_laws import ArrayEstimator, ArrayHierarchicalBLF, ArraySensors
+    from quadmj.rows import ROW_WIDTH
+
+    B = len(vehicles)
+    v0 = vehicles[0]
+    n_steps, chunk, sub = v0.out.n_steps, v0.out.chunk, v0.sub
+    failed: dict[int, BaseException] = {}
+    if n_steps == 0:
+        for v in vehicles:
+            v.reason = Termination.COMPLETED
+        return failed
+    scs = [v.setup.scenario for v in vehicles]
+    pl = v0.plant.layout
+    (pa, pn), (aa, an), (ga, gn) = pl.position, pl.accelerometer, pl.gyro
+    sensors = ArraySensors([sc.sensors for sc in scs], [sc.seed for sc in scs], dt, _sig(v0, dt))
+    est = ArrayEstimator([v.ctrl.estimator for v in vehicles])
+    ctrl = ArrayHierarchicalBLF([v.ctrl for v in vehicles])
+    # one trajectory per distinct reference (it is a function of time alone)
+    keys: dict[Any, int] = {}
+    trajs: list[Any] = []
+    inv = []
+    for v in vehicles:
+        k = _ref_key(v)
+        if k not in keys:
+            keys[k] = len(trajs)
+            trajs.append(v)
+        inv.append(keys[k])
+    inv_a = np.array(inv)
+    n_sig = v0.out.n_signals
+    width = ROW_WIDTH + n_sig
+    rows3 = np.empty((B, chunk, width))
+    for b, v in enumerate(vehicles):
+        v.out.rows = rows3[b]
+    qpos = [v.qpos for v in vehicles]
+    qvel = [v.qvel for v in vehicles]
+    sdata = [v.sensordata for v in vehicles]
+    fly2 = np.array([v.fly2 for v in vehicles])
+    ground = np.array([-math.inf if v.ground is None else v.ground for v in vehicles])
+    has_ground = np.array([v.ground is not None for v in vehicles])
+    any_ground = bool(has_ground.any())
+    check_barrier = np.array([v.check_barrier for v in vehicles])
+    disturbed = [b for b, v in enumerate(vehicles) if not v.dist_zero]
+    active = np.ones(B, dtype=bool)
+    F = np.zeros((B, 3))
+    T = np.zeros((B, 3))
+    FR = np.zeros((B, 4))
+    GT = np.zeros((B, 3))
+    cmd = np.zeros((B, 4))
+    cmd_l: list[list[float]] = cmd.tolist()
+    tick_q = np.zeros((B, 4))
+    tick_b = np.zeros((B, 3))
+    sig = np.zeros((B, n_sig))
+    Q = np.stack(qpos)
+    perf = time.perf_counter_ns
+    start = 0
+    t_wall = perf()
+    with mujoco_warnings() as warned, np.errstate(all="ignore"):
+        for i in range(n_steps):
+            t = i * dt
+            Vl = np.stack(qvel)
+            SD = np.stack(sdata)
+            refs = [w.sample(t) for w in trajs] if i else [w.ref for w in trajs]
+            RP = np.array([r[0] for r in refs])[inv_a]
+            RV = np.array([r[1] for r in refs])[inv_a]
+            RA = np.array([r[2] for r in refs])[inv_a]
+            RY = np.array([r[4] for r in refs])[inv_a]
+            RYR = np.array([r[5] for r in refs])[inv_a]
+            mp, mf, mw = sensors.measure(
+                i, SD[:, pa : pa + pn], SD[:, aa : aa + an], SD[:, ga : ga + gn]
+            )
+            if i % sub == 0:
+                tick_q = Q[:, 3:7]
+                t0 = perf()
+                est.update(t, mp, mf, mw)
+                cmd = ctrl.update(mp, RP, RA, RY, RYR, est.q, est.rate, active)
+                per = (perf() - t0) // max(int(active.sum()), 1)
+                sig = ctrl.signals[:, :n_sig]
+                tick_b = sensors.gyro_bias
+                cmd_l = cmd.tolist()
+                for b in np.flatnonzero(active).tolist():
+                    vehicles[b].out.ticks_ns.append(per)
+            for b in disturbed:
+                if active[b]:
+                    v = vehicles[b]
+                    force, torque = v.dist.sample(t)
+                    v.plant.set_disturbance(force, torque)
+                    F[b] = force
+                    T[b] = torque
+            for b in np.flatnonzero(active).tolist():
+                plant = vehicles[b].plant
+                plant.set_controls(cmd_l[b])
+                FR[b] = plant.forces
+                GT[b] = plant.gyro_torque
+            j = i - start
+            rows3[:, j, :ROW_WIDTH] = np.concatenate(
+                [Q, Vl, RP, RV, RA, RY[:, None], mp, mf, mw, est.q, est.b, est.innovation,
+                 tick_b, tick_q, cmd, FR, F, T, GT],
+                axis=1,
+            )  # fmt: skip
+            if n_sig:
+                rows3[:, j, ROW_WIDTH:] = sig
+            for v in vehicles:
+                if active[v.index_in_group]:
+                    v.i_done = i
+            stop_b = active & check_barrier & ctrl.crossed
+            if stop_b.any():
+                for b in np.flatnonzero(stop_b).tolist():
+                    v = vehicles[b]
+                    v.reason = Termination.BARRIER_CROSSED
+                    v.start = start
+                    v.flush_to(i)
+                active &= ~stop_b
+            for b in np.flatnonzero(active).tolist():
+                v = vehicles[b]
+                n_warned = len(warned)
+                v.plant.step()
+                if len(warned) > n_warned:
+                    v.warned.extend(warned[n_warned:])
+                    del warned[n_warned:]
+            Q = np.stack(qpos)
+            e = Q[:, 0:3] - RP
+            e2 = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1] + e[:, 2] * e[:, 2]
+            slow = ~((e2 <= fly2) & (e2 - e2 == 0.0))
+            if any_ground:
+                ncon = np.array([v.d.ncon for v in vehicles])
+                slow |= has_ground & ((Q[:, 2] < ground) | (ncon > 0))
+            for b, v in enumerate(vehicles):
+                if v.warned and active[b]:
+                    slow[b] = True
+            slow &= active
+            if slow.any():
+                for b in np.flatnonzero(slow).tolist():
+                    v = vehicles[b]
+                    why = state_termination(
+                        v.plant, Q[b, :3].tolist(), RP[b].tolist(), v.fly2, v.ground,
+                        bool(v.warned),
+                    )  # fmt: skip
+                    if why is not None:
+                        v.reason = why
+                        v.start = start
+                        v.flush_to(i)
+                        active[b] = False
+            if not active.any():
+                break
+            if i + 1 == n_steps or i + 1 - start == chunk:
+                for b in np.flatnonzero(active).tolist():
+                    v = vehicles[b]
+                    v.start = start
+                    v.flush_to(i)
+                    if i + 1 == n_steps:
+                        v.reason = Termination.COMPLETED
+                start = i + 1
+                if interrupt is not None and (signum := interrupt()):
+                    raise RunInterrupted(signum, start * dt)
+    wall = (perf() - t_wall) // B
+    for v in vehicles:
+        v.wall_ns = wall
+    return failed
+
+
+def _sig(v: _Vehicle, dt: float) -> tuple:
+    from quadmj.batch_laws import sensor_signature
+
+    return sensor_signature(v.setup.scenario.sensors, dt)
+
+
 def _end(v: _Vehicle) -> _End:
     assert v.reason is not None
     n_rows = v.i_done + 1 if v.out.n_steps else 0
@@ -308,6 +512,7 @@ def _run_one_batch(
     run_ids: Sequence[str | None] | None,
     interrupt: Callable[[], int | None] | None,
     chunk_rows: int,
+    arrays: bool = True,
 ) -> list[Result | BaseException]:
     slots: list[Result | BaseException | None] = [None] * len(scenarios)
     vehicles: list[_Vehicle] = []
@@ -334,8 +539,22 @@ def _run_one_batch(
     # vehicles of one lockstep share the physics step (their rows are the same instants)
     for dt in sorted(dts):
         group = [v for v in vehicles if v.setup.scenario.timestep == dt]
+        by_key: dict[Any, list[_Vehicle]] = {}
+        rest: list[_Vehicle] = []
+        for v in group:
+            key = _array_key(v) if arrays else None
+            if key is None:
+                rest.append(v)
+            else:
+                by_key.setdefault(key, []).append(v)
+        failed: dict[int, BaseException] = {}
         try:
-            failed = _lockstep(group, dt, interrupt)
+            for members in by_key.values():
+                for k, v in enumerate(members):
+                    v.index_in_group = k
+                failed.update(_array_lockstep(members, dt, interrupt))
+            if rest:
+                failed.update(_lockstep(rest, dt, interrupt))
         except BaseException:
             for v in group:
                 v.out.abort()
@@ -365,6 +584,7 @@ def run_batch(
     errors: Literal["raise", "return"] = "raise",
     interrupt: Callable[[], int | None] | None = None,
     chunk_rows: int = CHUNK_ROWS,
+    arrays: bool = True,
 ) -> list[Any]:
     """Runs many scenarios, ``batch`` at a time advanced together; their results in order.
 
@@ -382,6 +602,8 @@ def run_batch(
         results of the batch are lost); ``"return"``: its slot holds the exception.
       interrupt: polled every ``CHUNK_ROWS`` steps; a signal number raises ``RunInterrupted``.
       chunk_rows: rows per chunk handed to a run's sinks.
+      arrays: use the array laws (quadmj.batch_laws) where the vehicles allow; False: every
+        law in its scalar form, looped per vehicle (the reference the tests compare with).
 
     Returns:
       One :class:`~quadmj.simulate.Result` (or, with ``errors="return"``, an exception) per
@@ -428,7 +650,9 @@ def run_batch(
                 except Exception as exc:
                     out.append(exc)
         else:
-            out = _run_one_batch(part, cache, keep_episode, recs, ids, interrupt, chunk_rows)
+            out = _run_one_batch(
+                part, cache, keep_episode, recs, ids, interrupt, chunk_rows, arrays
+            )
         if errors == "raise":
             for r in out:
                 if isinstance(r, BaseException):
