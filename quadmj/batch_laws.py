@@ -44,7 +44,7 @@ def mapped(fn: Callable[..., float], *xs: np.ndarray) -> np.ndarray:
 def sensor_signature(settings: Any, dt: float) -> tuple:
     """What vehicles must share to be sampled together: per sensor, ideal or (samples every n
     steps, latency in steps, draws an initial bias). Noise and walk sizes may differ."""
-    sig = []
+    sig: list[tuple | None] = []
     for name in ("position", "accelerometer", "gyro"):
         s = IDEAL if settings is None else getattr(settings, name)
         if _is_ideal(s):

@@ -1,0 +1,196 @@
+"""The batched closed loop (quadmj.batch) against the single path (quadmj.simulate.run).
+
+The independent truth is the single run itself: every batched run must reproduce the episode a
+run alone records, series by series and bit for bit, its non-timing metrics and its termination,
+whatever its batch and its position in it. That holds the array laws (quadmj.batch_laws) equal
+to their scalar forms (sensors, estimator, hierarchical_blf) on recorded runs, and the
+per-vehicle lockstep (a controller without an array form: the Lee baselines) equal to the loop.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadmj.batch import check_batch, run_batch
+from quadmj.errors import ConfigError, InitialStateError
+from quadmj.metrics import TIMING_METRICS
+from quadmj.scenario import load_scenario
+from quadmj.simulate import run
+
+REPO = Path(__file__).resolve().parent.parent
+SCENARIOS = REPO / "scenarios"
+
+# A representative subset: sensor noise with rate and latency (noise_mocap), bias and random
+# walks (imu_mems), disturbances with their own streams (gusts), motor lag (plant state),
+# a rolled start (roll_0p3), a mass change (per-model plant), a heading reference (hover_yaw),
+# a Lee baseline (no array form: the per-vehicle lockstep), an early stop (fly-away) and a
+# barrier crossing.
+CASES = [
+    ("noise_mocap", ["seed=3"]),
+    ("noise_mocap", ["seed=4"]),
+    ("imu_mems", []),
+    ("gusts", ["seed=1"]),
+    ("motor_lag", []),
+    ("roll_0p3", []),
+    ("mass_plus20", []),
+    ("hover_yaw", []),
+    ("step_x", ["controller.name=lee_estimated", "controller.gains={}"]),
+    ("roll_0p3", ["termination.fly_away_m=0.01"]),
+    ("roll_0p2", ["controller.gains.kb_phi=0.21", "controller.gains.k_phi=0.1"]),
+]
+
+
+def _load(name: str, extra: list[str], duration: float = 0.6):
+    return load_scenario(SCENARIOS / f"{name}.yaml", [f"duration={duration}", *extra])
+
+
+def _assert_same(a, b) -> None:
+    """Result b is result a: termination, message, every series bit for bit, the metrics."""
+    assert (a.termination, a.message) == (b.termination, b.message)
+    assert a.episode.series.keys() == b.episode.series.keys()
+    for key, x in a.episode.series.items():
+        np.testing.assert_array_equal(x, b.episode[key], err_msg=key, strict=True)
+    ma = {k: v for k, v in a.metrics.items() if k not in TIMING_METRICS}
+    mb = {k: v for k, v in b.metrics.items() if k not in TIMING_METRICS}
+    assert ma.keys() == mb.keys()
+    for k, v in ma.items():
+        assert v == mb[k] or (v != v and mb[k] != mb[k]), k
+    assert a.passed == b.passed
+
+
+@pytest.fixture(scope="module")
+def cases():
+    scenarios = []
+    for name, extra in CASES:
+        try:
+            scenarios.append(_load(name, extra))
+        except ConfigError as exc:  # pragma: no cover - a broken case is a broken test
+            raise AssertionError(f"{name} {extra}: {exc}") from exc
+    singles = [run(sc, progress=False) for sc in scenarios]
+    return scenarios, singles
+
+
+def test_the_cases_cover_what_they_claim(cases):
+    _, singles = cases
+    ends = {r.termination.value for r in singles}
+    assert {"completed", "fly_away", "barrier_crossed"} <= ends, ends
+
+
+def test_a_batch_reproduces_every_single_run_bit_for_bit(cases):
+    scenarios, singles = cases
+    batched = run_batch(scenarios, batch=len(scenarios), keep_episode=True)
+    for a, b in zip(singles, batched, strict=True):
+        _assert_same(a, b)
+
+
+def test_a_run_does_not_depend_on_its_batch_or_position(cases):
+    scenarios, singles = cases
+    order = list(reversed(range(len(scenarios))))
+    batched = run_batch([scenarios[k] for k in order], batch=4, keep_episode=True)
+    for k, b in zip(order, batched, strict=True):
+        _assert_same(singles[k], b)
+
+
+def test_the_scalar_lockstep_is_the_loop_too(cases):
+    scenarios, singles = cases
+    batched = run_batch(scenarios[:4], batch=4, keep_episode=True, arrays=False)
+    for a, b in zip(singles[:4], batched, strict=True):
+        _assert_same(a, b)
+
+
+def test_chunks_of_rows_reach_the_sinks_as_in_a_single_run():
+    sc = _load("noise_mocap", [], duration=0.25)
+    a = run(sc, progress=False, chunk_rows=64)
+    (b,) = run_batch([sc], batch=2, keep_episode=True, chunk_rows=64)
+    _assert_same(a, b)
+
+
+def test_a_run_that_fails_to_start_fails_alone():
+    good = _load("hover_yaw", [], duration=0.2)
+    bad = _load("roll_0p2", ["controller.gains.kb_phi=0.1"], duration=0.2)  # outside the barrier
+    out = run_batch([good, bad, good], batch=3, keep_episode=True, errors="return")
+    assert isinstance(out[1], InitialStateError)
+    single = run(good, progress=False)
+    _assert_same(single, out[0])
+    _assert_same(single, out[2])
+    with pytest.raises(InitialStateError):
+        run_batch([good, bad], batch=2)
+
+
+@pytest.mark.parametrize("value", [0, -3, 1.5, True, "4"])
+def test_a_bad_batch_size_is_refused(value):
+    with pytest.raises(ConfigError, match="expected an integer >= 1"):
+        check_batch(value)
+    with pytest.raises(ValueError, match="batch"):
+        run_batch([], batch=value)
+
+
+@pytest.mark.parametrize("value", ["0", "-2"])
+def test_bad_batch_on_the_command_lines_is_one_line_exit_2(value, tmp_path, capsys):
+    from quadmj.run import main as run_main
+    from quadmj.sweep import main as sweep_main
+
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text(f"name: s\nscenarios: [{SCENARIOS / 'hover_yaw.yaml'}]\nset: [duration=0.1]\n")
+    assert sweep_main([str(sweep), "--out", str(tmp_path / "o"), "--batch", value]) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: --batch: expected an integer >= 1 (1 = off), got {value}\n"
+    assert not (tmp_path / "o").exists()
+    assert run_main([str(SCENARIOS), "--no-record", "--batch", value]) == 2
+    err = capsys.readouterr().err
+    assert err.strip().endswith(f"got {value}") and err.count("\n") == 1, err
+
+
+def _table(out: Path) -> list[dict]:
+    from quadmj.experiments.records import TIMING_COLUMNS
+
+    with open(out / "results.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in csv.DictReader(f)]
+
+
+def test_sweep_tables_are_the_same_for_any_batch_and_jobs(tmp_path):
+    from quadmj.sweep import main as sweep_main
+
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text(
+        "name: s\n"
+        f"scenarios: [{SCENARIOS / 'noise_mocap.yaml'}, {SCENARIOS / 'gusts.yaml'}]\n"
+        "set: [duration=0.3]\naxes:\n  plant.mass_scale: [0.9, 1.1]\nseeds: 2\n"
+    )
+    common = ["--no-progress", "--no-plots"]
+    assert sweep_main([str(sweep), "--out", str(tmp_path / "a"), "--jobs", "1", *common]) in (0, 1)
+    assert sweep_main(
+        [str(sweep), "--out", str(tmp_path / "b"), "--jobs", "2", "--batch", "3", *common]
+    ) in (0, 1)
+    assert _table(tmp_path / "a") == _table(tmp_path / "b")
+
+
+def test_the_directory_runner_writes_the_same_metrics_batched(tmp_path):
+    import json
+    import shutil
+
+    from quadmj.run import main as run_main
+
+    src = tmp_path / "sc"
+    src.mkdir()
+    for name in ("hover_yaw", "noise_mocap", "gusts"):
+        shutil.copy(SCENARIOS / f"{name}.yaml", src)
+    args = [str(src), "--set", "duration=0.2"]
+    code = run_main([*args, "--out", str(tmp_path / "a")])  # 1: thresholds missed in 0.2 s
+    assert code in (0, 1)
+    assert run_main([*args, "--out", str(tmp_path / "b"), "--batch", "2"]) == code
+
+    def doc(d: Path, name: str) -> dict:
+        x = json.loads((d / f"{name}.metrics.json").read_text())
+        x.pop("run_id")
+        x["metrics"] = {k: v for k, v in x["metrics"].items() if k not in TIMING_METRICS}
+        x["checks"] = [c for c in x["checks"] if c["metric"] not in TIMING_METRICS]
+        return x
+
+    for name in ("hover_yaw", "noise_mocap", "gusts"):
+        assert doc(tmp_path / "a", name) == doc(tmp_path / "b", name)
+        assert (tmp_path / "b" / f"{name}.rrd").stat().st_size > 0
