@@ -300,6 +300,7 @@ def blf_signature(ctrl: Any) -> tuple | None:
         ctrl._dirty,
         ctrl._yaw_filter,
         ctrl._gyro_comp,
+        ctrl._plus,
     )
 
 
@@ -309,9 +310,17 @@ class ArrayHierarchicalBLF:
 
     def __init__(self, ctrls: Sequence[Any]):
         c0 = ctrls[0]
-        (_, self.xy_levels, self.guard, self.cf2, self.dirty, self.yaw_filter, self.gyro_comp) = (
-            blf_signature(c0) or ()
-        )
+        (
+            _,
+            self.xy_levels,
+            self.guard,
+            self.cf2,
+            self.dirty,
+            self.yaw_filter,
+            self.gyro_comp,
+            self.plus,
+        ) = blf_signature(c0) or ()
+        self.allocators = [c._allocate for c in ctrls]  # another layout's own (scalar) law
 
         def col(attr: str) -> np.ndarray:
             return np.array([getattr(c, attr) for c in ctrls], dtype=float)
@@ -330,6 +339,7 @@ class ArrayHierarchicalBLF:
         self.ir, self.ik = col("_ir"), col("_ik")
         self.alloc = col("_alloc")
         self.arm2, self.kappa4 = col("_arm2"), col("_kappa4")
+        self.spins = col("_spins")
         # state, from the scalar reset
         self.qf = col("_qf")
         self.psi_c = col("_psi_c")
@@ -434,37 +444,50 @@ class ArrayHierarchicalBLF:
         gz = pr * iy * qr - qr * ix * pr
         if self.gyro_comp:
             ik = self.ik
-            f = np.maximum(self.prev_forces, 0.0)  # (0.0 if f < 0.0 else f), NaN aside
-            f = np.where(self.prev_forces < 0.0, 0.0, self.prev_forces)
+            f = np.where(self.prev_forces < 0.0, 0.0, self.prev_forces)  # 0 if f < 0 else f
             sq = np.sqrt(f * ik[:, None])
-            hr = self.ir * (-sq[:, 0] + sq[:, 1] - sq[:, 2] + sq[:, 3])
+            sp_ = self.spins
+            hr = self.ir * (
+                sp_[:, 0] * sq[:, 0]
+                + sp_[:, 1] * sq[:, 1]
+                + sp_[:, 2] * sq[:, 2]
+                + sp_[:, 3] * sq[:, 3]
+            )
             gx = gx + hr * qr
             gy = gy - hr * pr
         with np.errstate(divide="ignore", invalid="ignore"):
             tx = gx + ix * ad_p - ke[:, 0] * oe_p - e_phi / dp
             ty = gy + iy * ad_q - ke[:, 1] * oe_q - cf * e_theta / dt_
             tz = gz + iz * ad_r - ke[:, 2] * oe_r - (cf / ct) * e_psi
-        a = 0.25 * thrust
-        fx = tx / self.arm2
-        fy = ty / self.arm2
-        fz = tz / self.kappa4
-        al = self.alloc
-        f_min, f_max = al[:, 2], al[:, 3]
-        r1, r2, r3, r4 = a - fx + fz, a + fy - fz, a + fx + fz, a - fy - fz
-        raw = np.column_stack([r1, r2, r3, r4])
-        fits = (raw >= f_min[:, None]).all(axis=1) & (raw <= f_max[:, None]).all(axis=1)
-        forces = raw.copy()
         sat = np.zeros(p.shape[0])
-        for k in np.flatnonzero(~fits & active).tolist():  # the priority law, scalar
-            out, _, saturated = allocate(
-                float(thrust[k]),
-                float(tx[k]),
-                float(ty[k]),
-                float(tz[k]),
-                *al[k].tolist(),
-            )
-            forces[k] = out
-            sat[k] = float(saturated)
+        if self.plus:  # the paper's layout: allocate's unsaturated case written out
+            a = 0.25 * thrust
+            fx = tx / self.arm2
+            fy = ty / self.arm2
+            fz = tz / self.kappa4
+            al = self.alloc
+            f_min, f_max = al[:, 2], al[:, 3]
+            r1, r2, r3, r4 = a - fx + fz, a + fy - fz, a + fx + fz, a - fy - fz
+            raw = np.column_stack([r1, r2, r3, r4])
+            fits = (raw >= f_min[:, None]).all(axis=1) & (raw <= f_max[:, None]).all(axis=1)
+            forces = raw.copy()
+            for k in np.flatnonzero(~fits & active).tolist():  # the priority law, scalar
+                out, _, saturated = allocate(
+                    float(thrust[k]), float(tx[k]), float(ty[k]), float(tz[k]), *al[k].tolist()
+                )
+                forces[k] = out
+                sat[k] = float(saturated)
+        else:  # another layout: each vehicle's own allocator (scalar), row by row
+            forces = np.zeros((p.shape[0], 4))
+            raw = np.zeros((p.shape[0], 4))
+            for k in np.flatnonzero(active).tolist():
+                out, unsat, saturated = self.allocators[k](
+                    float(thrust[k]), float(tx[k]), float(ty[k]), float(tz[k])
+                )
+                forces[k] = out
+                raw[k] = unsat
+                sat[k] = float(saturated)
+            r1, r2, r3, r4 = raw[:, 0], raw[:, 1], raw[:, 2], raw[:, 3]
         self.prev_forces = forces
         sg = self.signals
         cols = (

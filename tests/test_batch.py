@@ -27,6 +27,7 @@ SCENARIOS = REPO / "scenarios"
 # A representative subset: sensor noise with rate and latency (noise_mocap), bias and random
 # walks (imu_mems), disturbances with their own streams (gusts), motor lag (plant state),
 # a rolled start (roll_0p3), a mass change (per-model plant), a heading reference (hover_yaw),
+# other airframes (crazyflie, px4_quadx: other layouts, allocators and models in one batch),
 # a Lee baseline (no array form: the per-vehicle lockstep), an early stop (fly-away) and a
 # barrier crossing.
 CASES = [
@@ -38,6 +39,8 @@ CASES = [
     ("roll_0p3", []),
     ("mass_plus20", []),
     ("hover_yaw", []),
+    ("hover_yaw", ["plant.vehicle=crazyflie"]),  # an x layout: its own allocator
+    ("circle", ["plant.vehicle=px4_quadx", "seed=2"]),
     ("step_x", ["controller.name=lee_estimated", "controller.gains={}"]),
     ("roll_0p3", ["termination.fly_away_m=0.01"]),
     ("roll_0p2", ["controller.gains.kb_phi=0.21", "controller.gains.k_phi=0.1"]),
