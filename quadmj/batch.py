@@ -90,7 +90,6 @@ class _Vehicle:
         "gyro_truth",
         "i_done",
         "index",
-        "index_in_group",
         "meas",
         "measure",
         "oracle",
@@ -119,7 +118,6 @@ class _Vehicle:
     def __init__(self, index: int, setup, first, out: _Sinks, startup_s: float) -> None:
         sc, plant, ctrl = setup.scenario, setup.plant, setup.controller
         self.index = index
-        self.index_in_group = 0
         self.setup, self.out, self.plant, self.ctrl = setup, out, plant, ctrl
         self.startup_s = startup_s
         self.d = d = plant.data
@@ -377,22 +375,25 @@ def _array_lockstep(
     active = np.ones(B, dtype=bool)
     F = np.zeros((B, 3))
     T = np.zeros((B, 3))
-    FR = np.zeros((B, 4))
-    GT = np.zeros((B, 3))
     cmd = np.zeros((B, 4))
     cmd_l: list[list[float]] = cmd.tolist()
     tick_q = np.zeros((B, 4))
     tick_b = np.zeros((B, 3))
     sig = np.zeros((B, n_sig))
-    Q = np.stack(qpos)
+    Q = np.concatenate(qpos).reshape(B, 7)
+    plants = [v.plant for v in vehicles]
+    zero4, zero3 = (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    forces_l: list[tuple] = [zero4] * B  # Plant.forces / gyro_torque of the step, per vehicle
+    gyro_l: list[tuple] = [zero3] * B
+    warned_any = np.zeros(B, dtype=bool)
     perf = time.perf_counter_ns
     start = 0
     t_wall = perf()
     with mujoco_warnings() as warned, np.errstate(all="ignore"):
         for i in range(n_steps):
             t = i * dt
-            Vl = np.stack(qvel)
-            SD = np.stack(sdata)
+            Vl = np.concatenate(qvel).reshape(B, -1)
+            SD = np.concatenate(sdata).reshape(B, -1)
             refs = [w.sample(t) for w in trajs] if i else [w.ref for w in trajs]
             RP = np.array([r[0] for r in refs])[inv_a]
             RV = np.array([r[1] for r in refs])[inv_a]
@@ -420,47 +421,47 @@ def _array_lockstep(
                     v.plant.set_disturbance(force, torque)
                     F[b] = force
                     T[b] = torque
+            # a vehicle whose controller crossed the barrier records this row and stops
+            stop_b = active & check_barrier & ctrl.crossed
+            stepping = active & ~stop_b
+            # per vehicle: the command (Plant.set_controls: the rotor forces, the gyroscopic
+            # torque) and, unless it stops here, the physics
+            n_warned = len(warned)
             for b in np.flatnonzero(active).tolist():
-                plant = vehicles[b].plant
+                plant = plants[b]
                 plant.set_controls(cmd_l[b])
-                FR[b] = plant.forces
-                GT[b] = plant.gyro_torque
+                forces_l[b] = plant.forces
+                gyro_l[b] = plant.gyro_torque
+                if stepping[b]:
+                    plant.step()
+                    if len(warned) > n_warned:  # MuJoCo's warnings of this vehicle's step
+                        vehicles[b].warned.extend(warned[n_warned:])
+                        del warned[n_warned:]
+                        warned_any[b] = True
             j = i - start
             rows3[:, j, :ROW_WIDTH] = np.concatenate(
                 [Q, Vl, RP, RV, RA, RY[:, None], mp, mf, mw, est.q, est.b, est.innovation,
-                 tick_b, tick_q, cmd, FR, F, T, GT],
+                 tick_b, tick_q, cmd, np.array(forces_l), F, T, np.array(gyro_l)],
                 axis=1,
             )  # fmt: skip
             if n_sig:
                 rows3[:, j, ROW_WIDTH:] = sig
-            for v in vehicles:
-                if active[v.index_in_group]:
-                    v.i_done = i
-            stop_b = active & check_barrier & ctrl.crossed
             if stop_b.any():
                 for b in np.flatnonzero(stop_b).tolist():
                     v = vehicles[b]
                     v.reason = Termination.BARRIER_CROSSED
+                    v.i_done = i
                     v.start = start
                     v.flush_to(i)
                 active &= ~stop_b
-            for b in np.flatnonzero(active).tolist():
-                v = vehicles[b]
-                n_warned = len(warned)
-                v.plant.step()
-                if len(warned) > n_warned:
-                    v.warned.extend(warned[n_warned:])
-                    del warned[n_warned:]
-            Q = np.stack(qpos)
+            Q = np.concatenate(qpos).reshape(B, 7)
             e = Q[:, 0:3] - RP
             e2 = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1] + e[:, 2] * e[:, 2]
             slow = ~((e2 <= fly2) & (e2 - e2 == 0.0))
             if any_ground:
                 ncon = np.array([v.d.ncon for v in vehicles])
                 slow |= has_ground & ((Q[:, 2] < ground) | (ncon > 0))
-            for b, v in enumerate(vehicles):
-                if v.warned and active[b]:
-                    slow[b] = True
+            slow |= warned_any
             slow &= active
             if slow.any():
                 for b in np.flatnonzero(slow).tolist():
@@ -471,6 +472,7 @@ def _array_lockstep(
                     )  # fmt: skip
                     if why is not None:
                         v.reason = why
+                        v.i_done = i
                         v.start = start
                         v.flush_to(i)
                         active[b] = False
@@ -479,6 +481,7 @@ def _array_lockstep(
             if i + 1 == n_steps or i + 1 - start == chunk:
                 for b in np.flatnonzero(active).tolist():
                     v = vehicles[b]
+                    v.i_done = i
                     v.start = start
                     v.flush_to(i)
                     if i + 1 == n_steps:
@@ -550,8 +553,6 @@ def _run_one_batch(
         failed: dict[int, BaseException] = {}
         try:
             for members in by_key.values():
-                for k, v in enumerate(members):
-                    v.index_in_group = k
                 failed.update(_array_lockstep(members, dt, interrupt))
             if rest:
                 failed.update(_lockstep(rest, dt, interrupt))
