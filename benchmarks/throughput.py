@@ -19,12 +19,20 @@ the machine hits both sides of a ratio alike; medians and the min-max spread are
    costs about 0.05x of the speed-up.
 4. **Throughput**: from the one-job sweep: runs per core-hour and controlled physics steps per
    second per core (each step: sensors, reference, controller at its rate, physics, bookkeeping).
+5. **Batched** (``quadmj.batch``, issue 24): B runs of ``--batch-scenario`` (default
+   ``noise_mocap`` cut to 3 s: noisy position at 200 Hz with latency, the estimator on), seeds
+   0..B-1, in one process on one core, for B in ``--batch-sizes`` (default 1 16 64 256 1024;
+   B = 1 is the single path, ``simulate.run``), each interleaved with the bare single-thread
+   ``mj_step`` of the same model for as many steps: controlled vehicle-steps per second (the run
+   loops alone, and end to end with building and scoring) and their ratio to the bare step; and
+   the memory per vehicle (peak RSS of a fresh process holding B runs, minus B = 1, over B - 1).
 
 Nothing asserts on timings. ``--quick`` is a smoke run (1 s runs, few repeats).
 
 Usage::
 
     python benchmarks/throughput.py [--quick] [--runs K] [--repeats R] [--out PATH]
+    python benchmarks/throughput.py --batch-only [--batch-sizes 1 16 64] [--batch-duration 3]
 """
 
 from __future__ import annotations
@@ -102,6 +110,107 @@ def _interleave(a: Callable[[], float], b: Callable[[], float], repeats: int) ->
     }
 
 
+def _bare_steps(scenario: Path, duration: float, steps: int) -> float:
+    """Seconds of ``steps`` bare ``mj_step`` of the scenario's model from its initial state."""
+    import mujoco
+
+    from quadmj.simulate import build
+
+    sc = load_scenario(scenario, [f"duration={duration!r}"])
+    setup = build(sc)
+    p = setup.plant
+    p.reset(sc.initial.position, setup.initial_quaternion)
+    m, d = p.model, p.data
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(m, d)
+    return time.perf_counter() - t0
+
+
+_MEMORY = """
+import resource, sys
+from quadmj.batch import run_batch
+from quadmj.scenario import load_scenario
+n = int(sys.argv[1])
+scs = [load_scenario(sys.argv[2], ["duration=0.3", f"seed={k}"]) for k in range(n)]
+run_batch(scs, batch=max(n, 2))
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+def _peak_rss_kb(scenario: Path, n: int) -> int:
+    out = subprocess.run(
+        [sys.executable, "-c", _MEMORY, str(n), str(scenario)],
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
+    return int(out.stdout.split()[-1])
+
+
+def batched(scenario: Path, duration: float, sizes: list[int], repeats: int) -> dict[str, Any]:
+    """Measurement 5 (module doc): per B, interleaved with the bare step."""
+    from quadmj.batch import run_batch
+
+    steps = round(duration / load_scenario(scenario).timestep)
+    rows = []
+    for b in sizes:
+        scs = [load_scenario(scenario, [f"duration={duration!r}", f"seed={k}"]) for k in range(b)]
+        loop: list[float] = []
+
+        def batch_once(scs: list = scs, loop: list = loop) -> float:
+            t0 = time.perf_counter()
+            if len(scs) == 1:
+                res = [run(scs[0], progress=False, keep_episode=False)]
+            else:
+                res = run_batch(scs, batch=len(scs))
+            wall = time.perf_counter() - t0
+            loop.append(sum(r.wall_s for r in res))
+            return wall
+
+        def bare_once(b: int = b) -> float:
+            return _bare_steps(scenario, duration, steps * min(b, 16)) * (b / min(b, 16))
+
+        r = _interleave(batch_once, bare_once, repeats)
+        vs = b * steps
+        bare_rate = vs / r["b_median_s"]
+        loop_rate = vs / statistics.median(loop)
+        rows.append(
+            {
+                "B": b,
+                "vehicle_steps": vs,
+                "end_to_end_per_s": vs / r["a_median_s"],
+                "loops_per_s": loop_rate,
+                "bare_mj_step_per_s": bare_rate,
+                "ratio_end_to_end": bare_rate and (vs / r["a_median_s"]) / bare_rate,
+                "ratio_loops": loop_rate / bare_rate,
+                "ratio_spread": [1 / r["ratio_max"], 1 / r["ratio_min"]],
+            }
+        )
+        print(
+            f"B={b:5d}: {rows[-1]['end_to_end_per_s']:8.0f} vehicle-steps/s end to end "
+            f"({rows[-1]['ratio_end_to_end']:.2f}x bare), loops {loop_rate:8.0f}/s "
+            f"({rows[-1]['ratio_loops']:.2f}x); bare mj_step {bare_rate:8.0f}/s",
+            flush=True,
+        )
+    base = _peak_rss_kb(scenario, 1)
+    mem = {}
+    for b in sizes:
+        if b > 1:
+            mem[b] = (_peak_rss_kb(scenario, b) - base) * 1024 / (b - 1)
+            print(f"B={b:5d}: {mem[b] / 1e6:.2f} MB per vehicle (peak RSS)", flush=True)
+    return {
+        "scenario": str(scenario),
+        "duration_s": duration,
+        "repeats": repeats,
+        "rows": rows,
+        "bytes_per_vehicle": mem,
+        "target_ratio": 0.5,
+        "load_average": os.getloadavg(),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="smoke run: 1 s runs, 2 repeats")
@@ -120,7 +229,31 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--out", type=Path, default=REPO / "benchmarks" / "throughput.json", help="JSON output"
     )
+    p.add_argument(
+        "--batch-scenario",
+        type=Path,
+        default=REPO / "scenarios" / "noise_mocap.yaml",
+        help="scenario of the batched measurement (default scenarios/noise_mocap.yaml)",
+    )
+    p.add_argument(
+        "--batch-sizes", type=int, nargs="+", default=None, help="B (default 1 16 64 256 1024)"
+    )
+    p.add_argument(
+        "--batch-duration", type=float, default=None, help="batched run length [s] (default 3)"
+    )
+    p.add_argument("--batch-only", action="store_true", help="only the batched measurement (5)")
     args = p.parse_args(argv)
+    sizes = args.batch_sizes or ([1, 4, 16] if args.quick else [1, 16, 64, 256, 1024])
+    if any(b < 1 for b in sizes):
+        print(f"error: --batch-sizes: expected integers >= 1, got {sizes}", file=sys.stderr)
+        return 2
+    bdur = args.batch_duration or (0.2 if args.quick else 3.0)
+    if args.batch_only:
+        doc5 = batched(args.batch_scenario.resolve(), bdur, sizes, args.repeats or 2)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({"batched": doc5, "versions": versions()}, indent=1) + "\n")
+        print(f"wrote {args.out}")
+        return 0
     runs = args.runs or (2 if args.quick else 8)
     scaling_runs = args.scaling_runs or (4 if args.quick else 48)
     repeats = args.repeats or (2 if args.quick else 3)
@@ -185,6 +318,7 @@ def main(argv: list[str] | None = None) -> int:
             "target_speedup": 1.8,
             "load_average": os.getloadavg(),
         }
+    doc["batched"] = batched(args.batch_scenario.resolve(), bdur, sizes, repeats)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=1) + "\n")
     o, s, c, t = doc["sweep_overhead"], doc["scaling_2_jobs"], doc["cli_startup"], doc["throughput"]

@@ -42,6 +42,7 @@ from quadmj.errors import ConfigError
 from quadmj.outputs import RunInterrupted
 from quadmj.plant import mujoco_warnings
 from quadmj.preflight import check_resources
+from quadmj.rows import ROW_WIDTH
 from quadmj.scenario import Scenario
 from quadmj.simulate import (
     CHUNK_ROWS,
@@ -59,6 +60,10 @@ from quadmj.types import Oracle
 
 DEFAULT_BATCH = 64
 """Runs advanced together by :func:`run_batch` when no ``batch`` is given."""
+
+ROW_BUDGET_BYTES = 32 << 20
+"""Row buffers of one batch together (a run's chunk is cut to fit, never below 256 rows): the
+chunk size changes when the sinks get the rows, never what they get."""
 
 
 def check_batch(value: Any, flag: str = "--batch") -> int:
@@ -331,7 +336,6 @@ def _array_lockstep(
     import numpy as np
 
     from quadmj.batch_laws import ArrayEstimator, ArrayHierarchicalBLF, ArraySensors
-    from quadmj.rows import ROW_WIDTH
 
     B = len(vehicles)
     v0 = vehicles[0]
@@ -532,8 +536,10 @@ def _run_one_batch(
                 every = record_every(sc, getattr(sc, "record_rate", None))
             first = _first_state(setup)
             rec = None if recordings is None else recordings[k]
+            width = 8 * (ROW_WIDTH + sum(s for _, s in setup.controller.tick_signals()))
+            rows = min(chunk_rows, max(256, ROW_BUDGET_BYTES // (width * len(scenarios))))
             run_id = None if run_ids is None else run_ids[k]
-            out = _Sinks(setup, chunk_rows, keep_episode, rec, every, (), run_id, None)
+            out = _Sinks(setup, rows, keep_episode, rec, every, (), run_id, None)
         except Exception as exc:
             slots[k] = exc
             continue

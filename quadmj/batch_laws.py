@@ -9,9 +9,10 @@ numpy's own ``tanh``/``sin``/``atan2``... differ from them in the last bit on so
 * :class:`ArraySensors` - :class:`quadmj.sensors.SensorLayer` (noise, bias walk, rate, latency),
   each vehicle drawing from its own generator, seeded as ``simulate.episode_streams`` seeds it;
 * :class:`ArrayEstimator` - :class:`quadmj.estimation.AttitudeEstimator` (``update``);
-* :class:`ArrayHierarchicalBLF` - :meth:`quadmj.controllers.hierarchical_blf.HierarchicalBLF.update`
-  (its saturated allocations go through the scalar :func:`quadmj.allocation.allocate`, row by
-  row: the priority logic has one form).
+* :class:`ArrayHierarchicalBLF` - ``HierarchicalBLF.update`` (quadmj.controllers.hierarchical_blf);
+* :func:`allocate_saturated_rows` - :func:`quadmj.allocation.allocate`'s priority branch for the
+  paper's layout (other layouts, and non-finite rows, go through their scalar allocators row by
+  row).
 
 Leading axis B (the vehicles) everywhere; a vehicle's state starts from its scalar object right
 after ``Controller.start`` (the resets have one form: the scalar one).
@@ -35,6 +36,50 @@ _TWO_PI = 2.0 * math.pi
 def mapped(fn: Callable[..., float], *xs: np.ndarray) -> np.ndarray:
     """``fn`` of each element (1-D arrays of one length), with the scalar function itself."""
     return np.fromiter(map(fn, *(x.tolist() for x in xs)), float, xs[0].shape[0])
+
+
+# --------------------------------------------------------------------------------------------
+# allocation
+
+
+def _where_min(s: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return np.where(x < s, x, s)  # Python's min(s, x)
+
+
+def _where_max(s: np.ndarray, x: Any) -> np.ndarray:
+    return np.where(x > s, x, s)  # Python's max(s, x)
+
+
+def _max_scale_rows(base, dirn, f_min, f_max) -> np.ndarray:
+    """:func:`quadmj.allocation._max_scale` of each row."""
+    s = np.ones_like(f_min)
+    for a, b in zip(base, dirn, strict=True):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            up = (f_max - a) / b
+            down = (f_min - a) / b
+        s = np.where(b > 0.0, _where_min(s, up), np.where(b < 0.0, _where_min(s, down), s))
+    return _where_max(s, 0.0)
+
+
+def allocate_saturated_rows(thrust, tau_x, tau_y, tau_z, arm, kappa, f_min, f_max) -> np.ndarray:
+    """:func:`quadmj.allocation.allocate` of rows that do not fit (its priority branch: thrust,
+    then roll/pitch, then yaw), (n,) arrays in, (n, 4) forces out, bit for bit the scalar law
+    for finite inputs (the caller sends the others to the scalar law)."""
+    a = 0.25 * thrust
+    fx = tau_x / (2.0 * arm)
+    fy = tau_y / (2.0 * arm)
+    fz = tau_z / (4.0 * kappa)
+    a = _where_min(_where_max(a, f_min), f_max)
+    xy = (-fx, fy, fx, -fy)
+    z = (fz, -fz, fz, -fz)
+    base = tuple(a + d for d in xy)
+    lo = _where_min(_where_min(_where_min(base[0], base[1]), base[2]), base[3])
+    hi = _where_max(_where_max(_where_max(base[0], base[1]), base[2]), base[3])
+    fit = (lo >= f_min) & (hi <= f_max)
+    s_z = _max_scale_rows(base, z, f_min, f_max)
+    s_xy = _max_scale_rows((a, a, a, a), xy, f_min, f_max)
+    f = [np.where(fit, b + s_z * d, a + s_xy * e) for b, d, e in zip(base, z, xy, strict=True)]
+    return np.column_stack([_where_min(_where_max(x, f_min), f_max) for x in f])
 
 
 # --------------------------------------------------------------------------------------------
@@ -471,12 +516,23 @@ class ArrayHierarchicalBLF:
             raw = np.column_stack([r1, r2, r3, r4])
             fits = (raw >= f_min[:, None]).all(axis=1) & (raw <= f_max[:, None]).all(axis=1)
             forces = raw.copy()
-            for k in np.flatnonzero(~fits & active).tolist():  # the priority law, scalar
-                out, _, saturated = allocate(
-                    float(thrust[k]), float(tx[k]), float(ty[k]), float(tz[k]), *al[k].tolist()
-                )
-                forces[k] = out
-                sat[k] = float(saturated)
+            over = ~fits & active
+            if over.any():
+                finite = np.isfinite(raw).all(axis=1) & np.isfinite(thrust)
+                rows = np.flatnonzero(over & finite)
+                if rows.size:  # the priority law's array twin (allocate_saturated_rows)
+                    forces[rows] = allocate_saturated_rows(
+                        thrust[rows], tx[rows], ty[rows], tz[rows],
+                        al[rows, 0], al[rows, 1], al[rows, 2], al[rows, 3],
+                    )  # fmt: skip
+                    sat[rows] = 1.0
+                for k in np.flatnonzero(over & ~finite).tolist():  # NaN/inf: the scalar law
+                    out, _, saturated = allocate(
+                        float(thrust[k]), float(tx[k]), float(ty[k]), float(tz[k]),
+                        *al[k].tolist(),
+                    )  # fmt: skip
+                    forces[k] = out
+                    sat[k] = float(saturated)
         else:  # another layout: each vehicle's own allocator (scalar), row by row
             forces = np.zeros((p.shape[0], 4))
             raw = np.zeros((p.shape[0], 4))

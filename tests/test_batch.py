@@ -197,3 +197,29 @@ def test_the_directory_runner_writes_the_same_metrics_batched(tmp_path):
     for name in ("hover_yaw", "noise_mocap", "gusts"):
         assert doc(tmp_path / "a", name) == doc(tmp_path / "b", name)
         assert (tmp_path / "b" / f"{name}.rrd").stat().st_size > 0
+
+
+def test_the_array_priority_allocation_is_the_scalar_law_bit_for_bit():
+    from quadmj.allocation import allocate
+    from quadmj.batch_laws import allocate_saturated_rows
+
+    rng = np.random.default_rng(7)
+    n = 4000
+    arm, kappa, f_min, f_max = 0.25, 0.016, 0.0, 8.0
+    thrust = rng.uniform(-5.0, 40.0, n)
+    tau = rng.normal(0.0, 1.5, (n, 3)) * rng.choice([0.0, 0.01, 1.0], (n, 3))
+    forces = allocate_saturated_rows(
+        thrust,
+        tau[:, 0],
+        tau[:, 1],
+        tau[:, 2],
+        *(np.full(n, x) for x in (arm, kappa, f_min, f_max)),
+    )
+    checked = 0
+    for k in range(n):
+        want, _, saturated = allocate(float(thrust[k]), *tau[k].tolist(), arm, kappa, f_min, f_max)
+        if not saturated:  # the twin is for rows that do not fit (the caller checks)
+            continue
+        assert forces[k].tolist() == list(want), k
+        checked += 1
+    assert checked > n // 4, checked
