@@ -245,6 +245,7 @@ def run_matrix(
     ray: str | bool | None = None,
     retries: int = DEFAULT_RETRIES,
     run_timeout: float | None = None,
+    batch: int = 1,
 ) -> list[dict[str, Any]]:
     """Runs every controller column on every scenario, as a sweep (the engine's executors).
 
@@ -257,6 +258,7 @@ def run_matrix(
       log: a text stream for one progress line per cell (None: silent).
       ray: run the cells as Ray tasks (see :func:`quadmj.experiments.engine.execute_runs`).
       retries, run_timeout: a lost worker's retries and a cell's time limit (as for a sweep).
+      batch: cells a worker advances together (quadmj.batch; 1: off).
 
     Returns:
       One dict per cell, scenario-major, columns in the given order (see docs/benchmark.md;
@@ -295,6 +297,7 @@ def run_matrix(
         log=report,
         retries=retries,
         run_timeout=run_timeout,
+        batch=batch,
     )
     return [_cell(r, rec, r.axes["controller"]) for r, rec in zip(runs, records, strict=True)]
 

@@ -41,6 +41,15 @@ def _add_worker_flags(p: argparse.ArgumentParser) -> None:
         help="stop a run that takes more than S seconds and record it as an error row "
         "(default: no limit; with --jobs 1 the runs then run in a worker process)",
     )
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=1,
+        metavar="N",
+        help="runs a worker advances together in one process (quadmj.batch; default 1 = off); "
+        "the batches are N consecutive runs of the plan, so the table is the same for any "
+        "--jobs and for Ray",
+    )
 
 
 def sweep_parser() -> argparse.ArgumentParser:
@@ -90,15 +99,6 @@ def sweep_parser() -> argparse.ArgumentParser:
         "runs, or all runs",
     )
     _add_worker_flags(p)
-    p.add_argument(
-        "--batch",
-        type=int,
-        default=1,
-        metavar="N",
-        help="runs a worker advances together in one process (quadmj.batch; default 1 = off); "
-        "the batches are N consecutive runs of the plan, so the table is the same for any "
-        "--jobs and for Ray",
-    )
     p.add_argument("--no-plots", action="store_true", help="write no PNG plots")
     bar = p.add_mutually_exclusive_group()
     bar.add_argument(
@@ -262,11 +262,15 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
 
         plan(as_sweep(args.scenarios, columns, args.quick), invalid="refuse")  # bad input first
         check_output_dir(args.out)  # a bad --out is found before the matrix runs, not after
+        from quadmj.batch import check_batch
+
+        batch = check_batch(args.batch)
         cells = run_matrix(
             args.scenarios,
             columns,
             quick=args.quick,
             jobs=args.jobs,
+            batch=batch,
             log=None if args.quiet else sys.stderr,
             retries=retries,
             run_timeout=run_timeout,
