@@ -61,6 +61,11 @@ from quadmj.types import Oracle
 DEFAULT_BATCH = 64
 """Runs advanced together by :func:`run_batch` when no ``batch`` is given."""
 
+ARRAY_MIN_GROUP = 32
+"""Fewest vehicles that run as an array group: below it the numpy calls' fixed cost exceeds
+what they save and the vehicles run in the per-vehicle lockstep (docs/performance.md; both
+give the same numbers)."""
+
 ROW_BUDGET_BYTES = 32 << 20
 """Row buffers of one batch together (a run's chunk is cut to fit, never below 256 rows): the
 chunk size changes when the sinks get the rows, never what they get."""
@@ -520,6 +525,7 @@ def _run_one_batch(
     interrupt: Callable[[], int | None] | None,
     chunk_rows: int,
     arrays: bool = True,
+    array_min: int = ARRAY_MIN_GROUP,
 ) -> list[Result | BaseException]:
     slots: list[Result | BaseException | None] = [None] * len(scenarios)
     vehicles: list[_Vehicle] = []
@@ -557,6 +563,9 @@ def _run_one_batch(
             else:
                 by_key.setdefault(key, []).append(v)
         failed: dict[int, BaseException] = {}
+        for key in [k for k, members in by_key.items() if len(members) < array_min]:
+            rest.extend(by_key.pop(key))
+        rest.sort(key=lambda v: v.index)
         try:
             for members in by_key.values():
                 failed.update(_array_lockstep(members, dt, interrupt))
@@ -592,6 +601,7 @@ def run_batch(
     interrupt: Callable[[], int | None] | None = None,
     chunk_rows: int = CHUNK_ROWS,
     arrays: bool = True,
+    array_min: int = ARRAY_MIN_GROUP,
 ) -> list[Any]:
     """Runs many scenarios, ``batch`` at a time advanced together; their results in order.
 
@@ -611,6 +621,8 @@ def run_batch(
       chunk_rows: rows per chunk handed to a run's sinks.
       arrays: use the array laws (quadmj.batch_laws) where the vehicles allow; False: every
         law in its scalar form, looped per vehicle (the reference the tests compare with).
+      array_min: fewest vehicles that share an array group (smaller groups run per vehicle;
+        tests set 1 to exercise the array laws on few vehicles).
 
     Returns:
       One :class:`~quadmj.simulate.Result` (or, with ``errors="return"``, an exception) per
@@ -658,7 +670,7 @@ def run_batch(
                     out.append(exc)
         else:
             out = _run_one_batch(
-                part, cache, keep_episode, recs, ids, interrupt, chunk_rows, arrays
+                part, cache, keep_episode, recs, ids, interrupt, chunk_rows, arrays, array_min
             )
         if errors == "raise":
             for r in out:

@@ -85,7 +85,7 @@ def test_the_cases_cover_what_they_claim(cases):
 
 def test_a_batch_reproduces_every_single_run_bit_for_bit(cases):
     scenarios, singles = cases
-    batched = run_batch(scenarios, batch=len(scenarios), keep_episode=True)
+    batched = run_batch(scenarios, batch=len(scenarios), keep_episode=True, array_min=1)
     for a, b in zip(singles, batched, strict=True):
         _assert_same(a, b)
 
@@ -93,9 +93,31 @@ def test_a_batch_reproduces_every_single_run_bit_for_bit(cases):
 def test_a_run_does_not_depend_on_its_batch_or_position(cases):
     scenarios, singles = cases
     order = list(reversed(range(len(scenarios))))
-    batched = run_batch([scenarios[k] for k in order], batch=4, keep_episode=True)
+    batched = run_batch([scenarios[k] for k in order], batch=4, keep_episode=True, array_min=1)
     for k, b in zip(order, batched, strict=True):
         _assert_same(singles[k], b)
+
+
+def test_the_array_laws_are_used_where_they_can(cases, monkeypatch):
+    import quadmj.batch as qb
+
+    seen: list[list[str]] = []
+    real = qb._array_lockstep
+
+    def spy(vehicles, dt, interrupt):
+        seen.append([v.setup.scenario.name for v in vehicles])
+        return real(vehicles, dt, interrupt)
+
+    monkeypatch.setattr(qb, "_array_lockstep", spy)
+    scenarios, _ = cases
+    run_batch(scenarios, batch=len(scenarios), array_min=1)
+    names = [n for group in seen for n in group]
+    # the paper's controller runs in arrays (three sensor structures here), the Lee one not
+    assert {"noise_mocap", "imu_mems", "gusts", "hover_yaw"} <= set(names)
+    assert len(names) == len(scenarios) - 1
+    seen.clear()
+    run_batch(scenarios[:2], batch=2)  # two vehicles: below ARRAY_MIN_GROUP, per vehicle
+    assert seen == []
 
 
 def test_the_scalar_lockstep_is_the_loop_too(cases):
@@ -108,14 +130,14 @@ def test_the_scalar_lockstep_is_the_loop_too(cases):
 def test_chunks_of_rows_reach_the_sinks_as_in_a_single_run():
     sc = _load("noise_mocap", [], duration=0.25)
     a = run(sc, progress=False, chunk_rows=64)
-    (b,) = run_batch([sc], batch=2, keep_episode=True, chunk_rows=64)
+    (b,) = run_batch([sc], batch=2, keep_episode=True, chunk_rows=64, array_min=1)
     _assert_same(a, b)
 
 
 def test_a_run_that_fails_to_start_fails_alone():
     good = _load("hover_yaw", [], duration=0.2)
     bad = _load("roll_0p2", ["controller.gains.kb_phi=0.1"], duration=0.2)  # outside the barrier
-    out = run_batch([good, bad, good], batch=3, keep_episode=True, errors="return")
+    out = run_batch([good, bad, good], batch=3, keep_episode=True, errors="return", array_min=1)
     assert isinstance(out[1], InitialStateError)
     single = run(good, progress=False)
     _assert_same(single, out[0])
