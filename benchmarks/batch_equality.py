@@ -54,6 +54,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=1, help="seeds per scenario (default 1)")
     p.add_argument("--duration", type=float, default=None, help="cut every scenario to S s")
     p.add_argument("--series", action="store_true", help="also compare every series")
+    p.add_argument(
+        "--array-min",
+        type=int,
+        default=1,
+        help="fewest vehicles of an array group (default 1: the array laws wherever they apply; "
+        "the library's default is quadmj.batch.ARRAY_MIN_GROUP)",
+    )
     args = p.parse_args(argv)
     if args.batch < 1 or args.seeds < 1:
         print(f"error: --batch/--seeds: expected >= 1, got {args.batch}/{args.seeds}")
@@ -67,7 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     single = [run(sc, progress=False, keep_episode=args.series) for sc in scenarios]
     t1 = time.perf_counter()
-    batched = run_batch(scenarios, batch=args.batch, keep_episode=args.series)
+    batched = run_batch(
+        scenarios, batch=args.batch, keep_episode=args.series, array_min=args.array_min
+    )
     t2 = time.perf_counter()
     bad = 0
     for a, b in zip(single, batched, strict=True):
