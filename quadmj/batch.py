@@ -566,16 +566,29 @@ def _run_one_batch(
         for key in [k for k, members in by_key.items() if len(members) < array_min]:
             rest.extend(by_key.pop(key))
         rest.sort(key=lambda v: v.index)
+        redo: list[_Vehicle] = []
         try:
             for members in by_key.values():
-                failed.update(_array_lockstep(members, dt, interrupt))
+                try:
+                    failed.update(_array_lockstep(members, dt, interrupt))
+                except RunInterrupted:
+                    raise
+                except Exception:
+                    # something the array laws do not handle: these runs again, each alone
+                    # (the single path), so that the batch never gives other numbers
+                    for v in members:
+                        v.out.abort()
+                    redo.extend(members)
             if rest:
                 failed.update(_lockstep(rest, dt, interrupt))
         except BaseException:
-            for v in group:
-                v.out.abort()
+            for v in vehicles:
+                if slots[v.index] is None:
+                    v.out.abort()
             raise
         for v in group:
+            if v in redo:
+                continue
             if v.index in failed:
                 v.out.abort()
                 slots[v.index] = failed[v.index]
@@ -585,6 +598,25 @@ def _run_one_batch(
             except Exception as exc:
                 v.out.abort()
                 slots[v.index] = exc
+        for v in redo:
+            from quadmj.simulate import run
+
+            k = v.index
+            try:
+                slots[k] = run(
+                    scenarios[k],
+                    progress=False,
+                    models=models,
+                    keep_episode=keep_episode,
+                    recording=None if recordings is None else recordings[k],
+                    interrupt=interrupt,
+                    chunk_rows=chunk_rows,
+                    run_id=None if run_ids is None else run_ids[k],
+                )
+            except RunInterrupted:
+                raise
+            except Exception as exc:
+                slots[k] = exc
     assert all(s is not None for s in slots)
     return slots  # type: ignore[return-value]
 

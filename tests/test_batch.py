@@ -245,3 +245,23 @@ def test_the_array_priority_allocation_is_the_scalar_law_bit_for_bit():
         assert forces[k].tolist() == list(want), k
         checked += 1
     assert checked > n // 4, checked
+
+
+def test_an_array_group_that_meets_what_it_cannot_do_falls_back_to_single_runs(monkeypatch):
+    from quadmj import batch_laws
+
+    scenarios = [_load("noise_mocap", [f"seed={s}"], duration=0.2) for s in range(3)]
+    calls = [0]
+    real = batch_laws.ArrayHierarchicalBLF.update
+
+    def flaky(self, *args):
+        calls[0] += 1
+        if calls[0] == 50:  # mid-run: the rows so far are thrown away
+            raise FloatingPointError("not handled in arrays")
+        return real(self, *args)
+
+    monkeypatch.setattr(batch_laws.ArrayHierarchicalBLF, "update", flaky)
+    batched = run_batch(scenarios, batch=3, keep_episode=True, array_min=1)
+    assert calls[0] == 50
+    for sc, b in zip(scenarios, batched, strict=True):
+        _assert_same(run(sc, progress=False), b)
