@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-__all__ = ["ROW_LAYOUT", "ROW_WIDTH", "row_width"]
+__all__ = ["AIR_LAYOUT", "AIR_WIDTH", "ROW_LAYOUT", "ROW_WIDTH", "row_width"]
 
 ROW_LAYOUT: tuple[tuple[str, int], ...] = (
     ("truth/position", 3),  # qpos of the free joint ...
@@ -42,6 +42,20 @@ ROW_WIDTH = sum(k for _, k in ROW_LAYOUT)
 """Floats of a row before the controller's signals."""
 
 
-def row_width(signal_sizes: Iterable[int]) -> int:
-    """Floats of one row for a controller whose signals have these sizes."""
-    return ROW_WIDTH + sum(signal_sizes)
+AIR_LAYOUT: tuple[tuple[str, int], ...] = (
+    ("truth/airspeed", 3),  # v_a = R^T (v - w_air), body axes (quadmj.aero)
+    ("disturbance/wind", 3),  # the air's velocity, W
+    ("aero/force", 3),  # the aerodynamic force beyond the vacuum thrust, body axes
+    ("aero/torque", 3),  # ... and moment about the CoM, body axes
+)
+"""Columns after the controller's signals when the plant has an air model
+(``Plant.air_row``, in this order); none otherwise."""
+
+AIR_WIDTH = sum(k for _, k in AIR_LAYOUT)
+"""Floats of a row's air columns."""
+
+
+def row_width(signal_sizes: Iterable[int], air: bool = False) -> int:
+    """Floats of one row for a controller whose signals have these sizes (``air``: the plant
+    has an air model, :data:`AIR_LAYOUT`)."""
+    return ROW_WIDTH + sum(signal_sizes) + (AIR_WIDTH if air else 0)

@@ -46,6 +46,7 @@ from quadmj._checks import show as _show
 from quadmj._checks import string as _string
 from quadmj._checks import vec3 as _vec3
 from quadmj._yaml import FileProblem, parse_yaml, read_regular_file, regular_file_problem
+from quadmj.aero import AERO_NUMERICS, AeroOverrides
 from quadmj.errors import ConfigError
 from quadmj.estimation import ALIGNMENTS, EstimatorSettings
 from quadmj.resources import default_scene, default_vehicle, resolve_vehicle
@@ -142,6 +143,10 @@ class PlantConfig:
         vehicle's own (its ``motor_time_constant`` numeric; ideal motors without one).
       controller_model: which parameters the controller is told: "nominal" (the unmodified
         MJCF) or "actual" (the scaled plant).
+      aerodynamics: ``plant.aerodynamics`` (quadmj.aero.AeroOverrides: each coefficient
+        defaults to the vehicle's MJCF numeric; ``off`` switches all of the air off), or None
+        (the vehicle's own air model; the paper's vehicle has none). Left out of
+        :meth:`Scenario.to_dict` when None.
     """
 
     model: Path
@@ -155,6 +160,7 @@ class PlantConfig:
     rotor_speed_max: float | None = None
     motor_time_constant: float | None = None
     controller_model: str = "nominal"
+    aerodynamics: AeroOverrides | None = None
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -219,7 +225,9 @@ class ControllerConfig:
     Attributes:
       name: registry name of the controller.
       gains: the gains as the controller's ``validate_gains`` returned them, read-only (nested
-        mappings are read-only too; lists and arrays became tuples).
+        mappings are read-only too; lists and arrays became tuples): the scenario's explicit
+        gains over the controller's defaults for the nominal model of ``plant``'s vehicle
+        (``default_gains``; the printed gains on the paper's vehicle).
       oracle: enabled ground-truth channels, a subset of :data:`ORACLE_CHANNELS`.
     """
 
@@ -236,11 +244,15 @@ class TerminationConfig:
       fly_away_m: stop when the position error norm exceeds this [m].
       ground_z: stop when the true CoM height drops below this [m]; None disables the check.
       check_barrier: stop when the controller reports a crossed barrier.
+      touchdown: reaching the floor (``ground_z`` or a floor contact) is the scenario's end, a
+        landing (``touched_down``, a pass), not the ``ground_contact`` failure. Left out of
+        :meth:`Scenario.to_dict` when False.
     """
 
     fly_away_m: float = 5.0
     ground_z: float | None = 0.05
     check_barrier: bool = True
+    touchdown: bool = False
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -311,6 +323,13 @@ class Scenario:
                 out[f.name] = {**_thaw(value), "origin": list(self.reference_origin)}
             else:
                 out[f.name] = _thaw(value)
+        if not self.termination.touchdown:  # as before the key existed
+            del out["termination"]["touchdown"]
+        air = self.plant.aerodynamics
+        if air is None:  # as before the key existed (every earlier result's scenario)
+            del out["plant"]["aerodynamics"]
+        else:
+            out["plant"]["aerodynamics"] = air.to_data()
         return out
 
 
@@ -730,7 +749,7 @@ def _build(doc: dict[str, Any], source: str, base_dir: Path) -> Scenario:
         )
     disturbances = _disturbances(_mapping(doc.get("disturbances"), "disturbances"), dt, seed)
     reference, origin = _reference(doc.get("reference"), initial.position)
-    controller = _controller(_mapping(doc.get("controller"), "controller"))
+    controller = _controller(_mapping(doc.get("controller"), "controller"), plant)
     thresholds = _thresholds(_mapping(doc.get("thresholds"), "thresholds"))
 
     return Scenario(
@@ -838,7 +857,33 @@ def _plant(section: dict[str, Any], base_dir: Path) -> PlantConfig:
             "plant.controller_model",
             CONTROLLER_MODELS,
         ),
+        aerodynamics=_aerodynamics(section.get("aerodynamics")),
     )
+
+
+def _aerodynamics(raw: Any) -> AeroOverrides | None:
+    """``plant.aerodynamics``: null (the vehicle's), ``off``, or a mapping of overrides."""
+    key = "plant.aerodynamics"
+    if raw is None:
+        return None
+    if raw == "off" or raw is False:
+        return AeroOverrides(off=True)
+    if not isinstance(raw, Mapping):
+        raise _expected(key, "off or a mapping of coefficients", raw)
+    _check_keys(raw, key, (*AERO_NUMERICS, "ground_effect"))
+    values: dict[str, Any] = {}
+    for name in AERO_NUMERICS:
+        value = raw.get(name)
+        if value is None:
+            continue
+        if name == "frame_drag":
+            values[name] = _vec3(value, f"{key}.{name}", lo=0.0)
+        else:
+            values[name] = _number(value, f"{key}.{name}", lo=0.0)
+    ground = raw.get("ground_effect")
+    if ground is not None:
+        values["ground_effect"] = _boolean(ground, f"{key}.ground_effect")
+    return AeroOverrides(**values)
 
 
 def _sensors(section: dict[str, Any], dt: float) -> SensorsConfig:
@@ -958,6 +1003,7 @@ def _termination(section: dict[str, Any]) -> TerminationConfig:
         check_barrier=_boolean(
             _get(section, TerminationConfig, "check_barrier"), "termination.check_barrier"
         ),
+        touchdown=_boolean(_get(section, TerminationConfig, "touchdown"), "termination.touchdown"),
     )
 
 
@@ -984,7 +1030,28 @@ def _reference(raw: Any, initial_position: Vec3) -> tuple[Mapping[str, Any], Vec
     return _freeze(section), origin
 
 
-def _controller(section: dict[str, Any]) -> ControllerConfig:
+def _nominal_vehicles(plant: PlantConfig) -> tuple[Any, Any]:
+    """The nominal model of the scenario's vehicle and of the paper's, from which the
+    controller's default gains are derived (quadmj.vehicle_models), or (None, None) when the
+    files do not make a quadmj quadrotor: the pre-flight check (and ``simulate.build``) then
+    refuses them with its own one-line error before any physics; the gains stay the printed."""
+    models = importlib.import_module("quadmj.vehicle_models")
+    model_error = importlib.import_module("quadmj.plant").ModelError
+    try:
+        vehicle = models.nominal_vehicle(plant.model, plant.vehicle)
+        reference = models.reference_vehicle()
+    except (OSError, ValueError, model_error):
+        return None, None
+    if vehicle.thrust_to_weight <= 1.0:  # no default gains (nor any flight) without hover
+        raise ConfigError(
+            "plant.vehicle" if plant.vehicle is not None else "plant.model",
+            f"the vehicle cannot hover: its largest collective thrust is "
+            f"{vehicle.thrust_to_weight:.3g} times its weight (the rotor speed range)",
+        )
+    return vehicle, reference
+
+
+def _controller(section: dict[str, Any], plant: PlantConfig) -> ControllerConfig:
     _check_keys(section, "controller", _schema_keys(ControllerConfig))
     name = _string(_get(section, ControllerConfig, "name"), "controller.name", nonempty=True)
     gains_raw = _mapping(section.get("gains"), "controller.gains")
@@ -1002,8 +1069,15 @@ def _controller(section: dict[str, Any]) -> ControllerConfig:
         raise ConfigError(
             "controller.name", f"controller {name!r} could not be imported: {err}"
         ) from err
+    # a Controller: defaults per vehicle, from its nominal model (the files, not the mismatch
+    # overrides); a duck-typed class with validate_gains only: its own defaults
+    derives = hasattr(cls, "default_gains")
+    vehicle, reference = _nominal_vehicles(plant) if derives else (None, None)
     try:
-        gains = cls.validate_gains(_thaw(gains_raw))
+        if derives:
+            gains = cls.validate_gains(_thaw(gains_raw), vehicle=vehicle, reference=reference)
+        else:
+            gains = cls.validate_gains(_thaw(gains_raw))
     except ConfigError as err:
         raise err.under("controller.gains") from None
 

@@ -28,7 +28,6 @@ Only this module and :mod:`quadmj.plant` handle ``MjData``. A controller gets ``
 
 from __future__ import annotations
 
-import enum
 import functools
 import math
 import struct
@@ -61,28 +60,15 @@ from quadmj.plant import (
 )
 from quadmj.preflight import check_resources
 from quadmj.rotations import quat_from_euler
-from quadmj.rows import ROW_LAYOUT, ROW_WIDTH
+from quadmj.rows import AIR_LAYOUT, AIR_WIDTH, ROW_LAYOUT, ROW_WIDTH
 from quadmj.scenario import Scenario
 from quadmj.sensors import SensorLayer
+from quadmj.termination import Termination
 from quadmj.trajectories import build_trajectory
 from quadmj.types import Measurement, Oracle, Quat, Reference, Vec3
 
 if TYPE_CHECKING:  # rerun is imported only when a run records
     from quadmj.recording.live import LiveView
-
-
-class Termination(enum.Enum):
-    """Why a run ended. ``COMPLETED`` is the only normal end."""
-
-    COMPLETED = "completed"
-    NON_FINITE = "non_finite"
-    FLY_AWAY = "fly_away"
-    GROUND_CONTACT = "ground_contact"
-    BARRIER_CROSSED = "barrier_crossed"
-
-    @property
-    def early(self) -> bool:
-        return self is not Termination.COMPLETED
 
 
 _MESSAGES = {
@@ -91,6 +77,7 @@ _MESSAGES = {
     Termination.FLY_AWAY: "position error exceeded the fly-away bound",
     Termination.GROUND_CONTACT: "the vehicle touched the ground",
     Termination.BARRIER_CROSSED: "an attitude error crossed the controller's barrier",
+    Termination.TOUCHED_DOWN: "touched down (termination.touchdown: the scenario's end)",
 }
 
 
@@ -151,6 +138,8 @@ class Result:
             "oracle_channels": list(self.scenario.controller.oracle),
             "velocity_source": self.episode.meta.get("velocity_source", "none"),
             "versions": self.episode.meta.get("versions", {}),
+            # only when there is one (e.g. wind on a vehicle without an air model)
+            **({"warnings": w} if (w := self.episode.meta.get("warnings")) else {}),
         }
 
 
@@ -537,7 +526,8 @@ class _Sinks:
         self.dt = dt = sc.timestep
         self.n_steps = n_steps = round(sc.duration / dt)
         self.n_signals = sum(size for _, size in ctrl.tick_signals())  # floats of signals()
-        width = ROW_WIDTH + self.n_signals
+        # (+ the air columns, quadmj.rows.AIR_LAYOUT, after the signals: only with an air model)
+        width = ROW_WIDTH + self.n_signals + (AIR_WIDTH if plant.air is not None else 0)
         self.chunk = max(1, min(int(chunk_rows), n_steps))
         self.rows = np.empty((self.chunk, width))
         self.pack_row = struct.Struct(f"{width}d").pack_into
@@ -644,8 +634,12 @@ def _loop(
     fly = sc.termination.fly_away_m
     fly2 = fly * fly
     ground = sc.termination.ground_z
+    touchdown = sc.termination.touchdown
     check_barrier = sc.termination.check_barrier and ctrl.has_barrier
     dist_zero = dist.is_zero
+    # wind without an air model does nothing (the result warns: _episode_meta)
+    wind_on = dist.has_wind and plant.air is not None
+    wind_at = dist.sample_wind
     oracle_on = bool(ctrl.enabled_oracle)
     ref, meas, oracle = first.ref, first.meas, first.oracle
     tick_q, tick_b = first.tick_q, first.tick_b
@@ -691,6 +685,8 @@ def _loop(
                     if not dist_zero:  # otherwise xfrc_applied stays zero from the reset
                         force, torque = dist.sample(t)
                         plant.set_disturbance(force, torque)
+                    if wind_on:  # set_controls applies the air of this wind (Plant.set_air)
+                        plant.wind = wind_at(t)
                     set_controls(cmd)
                     rp, rv, ra, _, ryaw, _ = ref
                     _, mp, mf, mw = meas
@@ -717,6 +713,7 @@ def _loop(
                         *torque,
                         *plant.gyro_torque,
                         *sig,
+                        *plant.air_row,  # empty without an air model
                     )
                     if check_barrier and ctrl.barrier_crossed():
                         reason = Termination.BARRIER_CROSSED
@@ -735,6 +732,8 @@ def _loop(
                     ):
                         stop = state_termination(plant, pos, rp, fly2, ground, bool(warned))
                         if stop is not None:
+                            if stop is Termination.GROUND_CONTACT and touchdown:
+                                stop = Termination.TOUCHED_DOWN
                             reason = stop
                             break
                     if bar is not None and i % 2000 == 0:
@@ -770,7 +769,7 @@ def _finish(setup: Setup, out: _Sinks, end: _End, startup_s: float) -> Result:
     checks = evaluate_thresholds(metrics, sc.thresholds)
     violations = [c for c in checks if not c["passed"]]
     msg = _MESSAGES[end.reason]
-    if end.reason.early:
+    if end.reason.early or end.reason is Termination.TOUCHED_DOWN:
         msg = f"{msg} at t = {sim_time:.3f} s"
     if end.warned:
         msg = f"{msg} (MuJoCo: {end.warned[0].strip()})"
@@ -844,6 +843,11 @@ def _chunk_series(setup: Setup, rows: np.ndarray, start: int = 0) -> dict[str, n
     s["rotor/saturated"] = np.any((cmd <= lo + tol) | (cmd >= hi - tol), axis=1).astype(float)
     for key in ("disturbance/force", "disturbance/torque", "plant/gyroscopic_torque"):
         s[key] = col[key]
+    if plant.air is not None:
+        c = rows.shape[1] - AIR_WIDTH
+        for key, k in AIR_LAYOUT:
+            s[key] = rows[:, c : c + k]
+            c += k
     if sum(ctrl.signal_sizes) and n:
         c = ROW_WIDTH
         sig: dict[str, np.ndarray] = {}
@@ -907,6 +911,11 @@ def _episode_meta(setup: Setup) -> dict[str, Any]:
         "rotor_speed_limits": [vh.rotor_speed_min, vh.rotor_speed_max],
         "hover_force_n": vh.mass * vh.gravity / 4.0,
     }
+    if setup.disturbances.has_wind and setup.plant.air is None:
+        meta["warnings"] = [
+            "disturbances.wind has no effect: the vehicle has no air model (every "
+            "plant.aerodynamics term is zero), and wind acts only through it (docs/plant.md, Air)"
+        ]
     if ctrl.has_barrier:
         g = ctrl.gains
         meta["barrier_widths"] = {"roll": g.get("kb_phi"), "pitch": g.get("kb_theta")}
