@@ -121,8 +121,11 @@ class _Vehicle:
         "tick_b",
         "tick_q",
         "torque",
+        "touchdown",
         "wall_ns",
         "warned",
+        "wind_at",
+        "wind_on",
     )
 
     def __init__(self, index: int, setup, first, out: _Sinks, startup_s: float) -> None:
@@ -139,6 +142,10 @@ class _Vehicle:
         self.check_barrier = sc.termination.check_barrier and ctrl.has_barrier
         self.dist = setup.disturbances
         self.dist_zero = self.dist.is_zero
+        self.touchdown = sc.termination.touchdown
+        # wind without an air model does nothing (the result warns: simulate._episode_meta)
+        self.wind_on = self.dist.has_wind and plant.air is not None
+        self.wind_at = self.dist.sample_wind
         self.oracle_on = bool(ctrl.enabled_oracle)
         self.ref, self.meas, self.oracle = first.ref, first.meas, first.oracle
         self.tick_q, self.tick_b = first.tick_q, first.tick_b
@@ -181,6 +188,8 @@ class _Vehicle:
         if not self.dist_zero:
             self.force, self.torque = self.dist.sample(t)
             plant.set_disturbance(self.force, self.torque)
+        if self.wind_on:  # set_controls applies the air of this wind (Plant.set_air)
+            plant.wind = self.wind_at(t)
         cmd = self.cmd
         plant.set_controls(cmd)
         rp, rv, ra, _, ryaw, _ = self.ref
@@ -210,6 +219,7 @@ class _Vehicle:
             *self.torque,
             *plant.gyro_torque,
             *self.sig,
+            *plant.air_row,  # empty without an air model
         )
         self.i_done = i
         if self.check_barrier and ctrl.barrier_crossed():
@@ -232,6 +242,8 @@ class _Vehicle:
         ):
             stop = state_termination(self.plant, pos, rp, self.fly2, ground, bool(warned))
             if stop is not None:
+                if stop is Termination.GROUND_CONTACT and self.touchdown:
+                    stop = Termination.TOUCHED_DOWN
                 self.reason = stop
                 return False
         return True
@@ -311,9 +323,9 @@ def _array_key(v: _Vehicle) -> tuple | None:
     from quadmj.batch_laws import blf_signature, sensor_signature
 
     blf = blf_signature(v.ctrl)
-    if blf is None:
-        return None
     sc = v.setup.scenario
+    if blf is None or v.plant.air is not None or sc.termination.touchdown:
+        return None  # (an air model, wind and touchdown: the per-vehicle lockstep)
     try:
         sens = sensor_signature(sc.sensors, sc.timestep)
     except ValueError:

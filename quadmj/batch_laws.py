@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from quadmj.allocation import allocate
-from quadmj.sensors import IDEAL, _is_ideal, steps_per
+from quadmj.sensors import _is_ideal, steps_per
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -91,8 +91,8 @@ def sensor_signature(settings: Any, dt: float) -> tuple:
     steps, latency in steps, draws an initial bias). Noise and walk sizes may differ."""
     sig: list[tuple | None] = []
     for name in ("position", "accelerometer", "gyro"):
-        s = IDEAL if settings is None else getattr(settings, name)
-        if _is_ideal(s):
+        s = None if settings is None else getattr(settings, name)
+        if s is None or _is_ideal(s):  # no settings: ideal, as in quadmj.sensors
             sig.append(None)
             continue
         n = 1 if s.rate is None else steps_per(1.0 / s.rate, dt, name)
@@ -170,7 +170,7 @@ class ArraySensors:
             if sig[k] is None:
                 chans.append(None)
                 continue
-            sets = [IDEAL if s is None else getattr(s, name) for s in settings]
+            sets = [getattr(s, name) for s in settings]  # (not ideal: settings exist)
             chans.append(_ArrayChannel(sets, dt, sig[k], self.normals))
         self.chans = chans
         self.zero = np.zeros((len(seeds), 3))
@@ -385,6 +385,7 @@ class ArrayHierarchicalBLF:
         self.alloc = col("_alloc")
         self.arm2, self.kappa4 = col("_arm2"), col("_kappa4")
         self.spins = col("_spins")
+        self.w1 = col("_w1")
         # state, from the scalar reset
         self.qf = col("_qf")
         self.psi_c = col("_psi_c")
@@ -501,9 +502,10 @@ class ArrayHierarchicalBLF:
             gx = gx + hr * qr
             gy = gy - hr * pr
         with np.errstate(divide="ignore", invalid="ignore"):
-            tx = gx + ix * ad_p - ke[:, 0] * oe_p - e_phi / dp
-            ty = gy + iy * ad_q - ke[:, 1] * oe_q - cf * e_theta / dt_
-            tz = gz + iz * ad_r - ke[:, 2] * oe_r - (cf / ct) * e_psi
+            w1 = self.w1  # blf_weight: the weight of V1, multiplying beta
+            tx = gx + ix * ad_p - ke[:, 0] * oe_p - w1 * e_phi / dp
+            ty = gy + iy * ad_q - ke[:, 1] * oe_q - w1 * cf * e_theta / dt_
+            tz = gz + iz * ad_r - ke[:, 2] * oe_r - w1 * (cf / ct) * e_psi
         sat = np.zeros(p.shape[0])
         if self.plus:  # the paper's layout: allocate's unsaturated case written out
             a = 0.25 * thrust

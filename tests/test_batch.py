@@ -27,7 +27,7 @@ SCENARIOS = REPO / "scenarios"
 # A representative subset: sensor noise with rate and latency (noise_mocap), bias and random
 # walks (imu_mems), disturbances with their own streams (gusts), motor lag (plant state),
 # a rolled start (roll_0p3), a mass change (per-model plant), a heading reference (hover_yaw),
-# other airframes (crazyflie, px4_quadx: other layouts, allocators and models in one batch),
+# other airframes (crazyflie, px4_quadx: other layouts and models, with air, in one batch),
 # a Lee baseline (no array form: the per-vehicle lockstep), an early stop (fly-away) and a
 # barrier crossing.
 CASES = [
@@ -39,8 +39,8 @@ CASES = [
     ("roll_0p3", []),
     ("mass_plus20", []),
     ("hover_yaw", []),
-    ("hover_yaw", ["plant.vehicle=crazyflie"]),  # an x layout: its own allocator
-    ("circle", ["plant.vehicle=px4_quadx", "seed=2"]),
+    ("hover_yaw", ["plant.vehicle=crazyflie"]),  # an x layout with an air model
+    ("circle", ["plant.vehicle=px4_quadx", "plant.aerodynamics=off", "seed=2"]),  # x, no air
     ("step_x", ["controller.name=lee_estimated", "controller.gains={}"]),
     ("roll_0p3", ["termination.fly_away_m=0.01"]),
     ("roll_0p2", ["controller.gains.kb_phi=0.21", "controller.gains.k_phi=0.1"]),
@@ -112,9 +112,14 @@ def test_the_array_laws_are_used_where_they_can(cases, monkeypatch):
     scenarios, _ = cases
     run_batch(scenarios, batch=len(scenarios), array_min=1)
     names = [n for group in seen for n in group]
-    # the paper's controller runs in arrays (three sensor structures here), the Lee one not
+    # the paper's controller runs in arrays (three sensor structures here); the Lee one and the
+    # vehicle with an air model (crazyflie) in the per-vehicle lockstep
+    from quadmj.simulate import build
+
     assert {"noise_mocap", "imu_mems", "gusts", "hover_yaw"} <= set(names)
-    assert len(names) == len(scenarios) - 1
+    with_air = sum(build(sc).plant.air is not None for sc in scenarios)
+    assert with_air == 1
+    assert len(names) == len(scenarios) - 1 - with_air
     seen.clear()
     run_batch(scenarios[:2], batch=2)  # two vehicles: below ARRAY_MIN_GROUP, per vehicle
     assert seen == []
