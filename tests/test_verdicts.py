@@ -316,6 +316,33 @@ def test_runner_table_junit_and_summary(tmp_path, single_runs):
     assert "| ❌ | `tight` | FAIL |" in text and "### Worst margins" in text
 
 
+def test_batched_directory_run_judges_a_statistics_scenario_over_its_seeds(tmp_path, single_runs):
+    """--batch N advances the single-seed scenarios together; a statistics scenario is still
+    judged over its seeds (the same verdict as without --batch) and both reach the reports."""
+    limit = median_limit(single_runs)
+    batch = tmp_path / "batch"
+    noisy(batch, "statistics: {seeds: 6, success_rate: 0.9}\n", name="seeds", limit=repr(limit))
+    noisy(batch, name="loose", limit="1.0")
+    noisy(batch, name="loose2", seed=3, limit="1.0")
+    codes, outs = [], []
+    for extra in ([], ["--batch", "2"]):
+        junit = tmp_path / f"r{len(extra)}.xml"
+        proc = subprocess.run(
+            [*RUN, str(batch), "--no-record", "--junit", str(junit), *extra],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        codes.append(proc.returncode)
+        outs.append(proc.stdout)
+        assert "3/6 = 0.50" in proc.stdout, proc.stderr
+        cases = {c.get("name"): c for c in ET.parse(junit).getroot().iter("testcase")}
+        assert set(cases) == {"seeds", "loose", "loose2"}
+        assert cases["seeds"].find("failure") is not None
+        assert cases["loose"].find("failure") is None and cases["loose2"].find("failure") is None
+    assert codes == [1, 1]
+
+
 def test_seeds_in_worker_processes_give_the_same_verdict(tmp_path, single_runs):
     from quadmj.run import run_one
 

@@ -41,6 +41,15 @@ def _add_worker_flags(p: argparse.ArgumentParser) -> None:
         help="stop a run that takes more than S seconds and record it as an error row "
         "(default: no limit; with --jobs 1 the runs then run in a worker process)",
     )
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=1,
+        metavar="N",
+        help="runs a worker advances together in one process (quadmj.batch; default 1 = off); "
+        "the batches are N consecutive runs of the plan, so the table is the same for any "
+        "--jobs and for Ray",
+    )
 
 
 def sweep_parser() -> argparse.ArgumentParser:
@@ -125,6 +134,9 @@ def sweep_main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError("--jobs", f"expected a positive integer, got {args.jobs}")
         retries = check_retries(args.retries)
         run_timeout = check_run_timeout(args.run_timeout)
+        from quadmj.batch import check_batch
+
+        batch = check_batch(args.batch)
         from quadmj.resources import resolve_sweep_target
 
         sweep = load_sweep(resolve_sweep_target(args.file))  # a path, else a bundled sweep
@@ -152,6 +164,7 @@ def sweep_main(argv: Sequence[str] | None = None) -> int:
             command=shlex.join(["python", "-m", "quadmj.sweep", *raw]),
             retries=retries,
             run_timeout=run_timeout,
+            batch=batch,
         )
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -249,11 +262,15 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
 
         plan(as_sweep(args.scenarios, columns, args.quick), invalid="refuse")  # bad input first
         check_output_dir(args.out)  # a bad --out is found before the matrix runs, not after
+        from quadmj.batch import check_batch
+
+        batch = check_batch(args.batch)
         cells = run_matrix(
             args.scenarios,
             columns,
             quick=args.quick,
             jobs=args.jobs,
+            batch=batch,
             log=None if args.quiet else sys.stderr,
             retries=retries,
             run_timeout=run_timeout,
