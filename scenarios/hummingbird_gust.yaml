@@ -1,10 +1,11 @@
 name: hummingbird_gust
 description: >
-  AscTec Hummingbird hovering in still air hit by a discrete 1-cos gust of 6 m/s along x and
-  2 m/s along y, 2 s long, from t = 3 s, 12 s.
-  Measured: position error 20.8 mm at most (during the gust), 9.6e-6 m at the end, tilt 0.34 rad
-  at most, no saturation, tilt-estimate error 9.1e-6 rad at most. Thresholds: measured x about
-  1.5.
+  AscTec Hummingbird hovering in still air hit by a discrete 1-cos gust of 6 m/s along x and 2 m/s
+  along y, 2 s long, from t = 3 s, 12 s. Measured: position error 20.8 mm at most (during the
+  gust), 1.7e-5 m at the end (9.6e-6 m with the paper's printed gains; the Hummingbird's derived
+  defaults run its yaw loop at 0.60 and its vertical loop at 0.75 of them: docs/vehicles.md), tilt
+  0.34 rad at most, no saturation, tilt-estimate error 9.1e-6 rad at most. Thresholds: measured x
+  about 1.5.
 duration: 12.0
 plant:
   vehicle: hummingbird
@@ -19,6 +20,6 @@ controller:
   name: hierarchical_blf
 thresholds:
   position_error_max_m: 0.031
-  position_error_final_m: 1.5e-5
+  position_error_final_m: 2.6e-5
   tilt_estimate_error_max_rad: 1.4e-5
   rotor_saturation_fraction: 0.0
