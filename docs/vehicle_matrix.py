@@ -2,7 +2,8 @@
 
 The acceptance matrix of issue 20 ("every vehicle flies every shipped trajectory with every
 built-in controller out of the box"): each cell is the bundled scenario with
-``--set plant.vehicle=NAME`` and the controller's **default gains for that vehicle**
+``--set plant.vehicle=NAME`` (in the vehicle's own air, as every scenario flies it by default)
+and the controller's **default gains for that vehicle**
 (``controller.gains={}``; quadmj.controllers.gains), on the onboard attitude estimate; the
 scenario's thresholds are the paper vehicle's and are not judged here. A cell completes when the
 run is not stopped early (fly-away, ground contact, non-finite state, barrier refusal).
@@ -98,7 +99,10 @@ def markdown(cells: list[dict], quick: float | None) -> str:
         " cell: the bundled scenario with `--set plant.vehicle=NAME` and `controller.gains={}`"
         " (the controller's defaults for that vehicle), onboard attitude estimate; the largest"
         " position error over the run [m] and, when any, the share of time a rotor sat at a"
-        " limit. An early stop is marked **STOP** with its reason and time.",
+        " limit. An early stop is marked **STOP** with its reason and time. Each vehicle flies in"
+        " its own air (`plant.aerodynamics` default: the MJCF's numerics; the crazyflie,"
+        " hummingbird and px4_quadx have them, the paper's vehicle flies in a vacuum);"
+        " `--set plant.aerodynamics=off` gives the vacuum numbers.",
         "",
     ]
     for v in vehicles:
