@@ -5,7 +5,8 @@ vehicle with ``plant: {vehicle: NAME}`` added (everything else as shipped) into 
 directory and runs the bench on it (``python -m quadmj.bench --scenarios DIR ...``). Every
 controller column resets the gains (``controller.gains={}`` and the like), so each cell flies
 with the controller's **default gains for that vehicle** (quadmj.controllers.gains,
-docs/vehicles.md "Controllers on each vehicle"). The scenarios' thresholds are the paper
+docs/vehicles.md "Controllers on each vehicle"), in the vehicle's own air (the scenarios set
+no ``plant.aerodynamics``: the MJCF's numerics). The scenarios' thresholds are the paper
 vehicle's: the verdict table measures each airframe against the paper's numbers, the metrics
 table is the comparison that matters.
 
