@@ -170,19 +170,9 @@ def sweep_main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(
-            f"interrupted: finished runs are kept in {args.out}/journal.jsonl; rerun the same "
-            "command to resume",
-            file=sys.stderr,
-        )
-        return 130
+        return stopped_exit("interrupted", args.out)
     except _Terminated:
-        print(
-            f"terminated: finished runs are kept in {args.out}/journal.jsonl; rerun the same "
-            "command to resume",
-            file=sys.stderr,
-        )
-        return 143
+        return stopped_exit("terminated", args.out)
     finally:
         signal.signal(signal.SIGTERM, previous)
     m = doc["meta"]
@@ -209,6 +199,17 @@ class _Terminated(BaseException):  # not an Exception: a run's `except Exception
 
 def _on_sigterm(signum: int, frame: Any) -> None:
     raise _Terminated()
+
+
+def stopped_exit(how: str, out: Path) -> int:
+    """The one line and exit code of a sweep or tune stopped by SIGINT ("interrupted", 130) or
+    SIGTERM ("terminated", 143): what it finished is in its journal, and the same command
+    resumes."""
+    print(
+        f"{how}: finished runs are kept in {out}/journal.jsonl; rerun the same command to resume",
+        file=sys.stderr,
+    )
+    return 130 if how == "interrupted" else 143
 
 
 def bench_parser() -> argparse.ArgumentParser:

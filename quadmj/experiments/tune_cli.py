@@ -107,7 +107,7 @@ def _main(argv: Sequence[str] | None) -> int:
     import sys
 
     from quadmj import _cli
-    from quadmj.experiments.cli import _on_sigterm, _Terminated
+    from quadmj.experiments.cli import _on_sigterm, _Terminated, stopped_exit
     from quadmj.experiments.executors import check_retries, check_run_timeout, make_executor
 
     parser = build_parser()
@@ -150,19 +150,9 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(
-            f"interrupted: finished runs are kept in {args.out}/journal.jsonl; rerun the same "
-            "command to resume",
-            file=sys.stderr,
-        )
-        return 130
+        return stopped_exit("interrupted", args.out)
     except _Terminated:
-        print(
-            f"terminated: finished runs are kept in {args.out}/journal.jsonl; rerun the same "
-            "command to resume",
-            file=sys.stderr,
-        )
-        return 143
+        return stopped_exit("terminated", args.out)
     finally:
         signal.signal(signal.SIGTERM, previous)
     best = result.trials[result.chosen]
