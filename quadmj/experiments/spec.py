@@ -12,7 +12,7 @@ import json
 import math
 import re
 import zlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -304,17 +304,22 @@ def _seeds(raw: Any) -> tuple[int, ...] | None:
     )
 
 
-def sweep_from_dict(doc: Any, source: Path) -> Sweep:
-    """Validates a parsed sweep document; ``source`` is the file (paths are relative to it).
+def document_header(
+    doc: Any, source: Path, valid_keys: Sequence[str], kind: str, scenarios_hint: str
+) -> tuple[str, str, tuple[Path, ...], list[str]]:
+    """The keys a sweep file and a tune file share, validated: ``name`` (default: the file's
+    stem), ``description``, ``scenarios`` (required; paths relative to ``source``) and ``set``.
+    ``kind`` names the document in the top-level error; ``scenarios_hint`` says what a missing
+    ``scenarios`` should hold.
 
     Raises:
-      ConfigError: naming the key and the problem (the caller adds the file).
+      ConfigError: an unknown key, or one of these keys malformed.
     """
     if not isinstance(doc, Mapping):
-        raise ConfigError("", f"expected a mapping of sweep keys at the top level, got {doc!r}")
+        raise ConfigError("", f"expected a mapping of {kind} keys at the top level, got {doc!r}")
     for k in doc:
-        if k not in _SWEEP_KEYS:
-            raise ConfigError(str(k), f"unknown key; valid keys: {', '.join(_SWEEP_KEYS)}")
+        if k not in valid_keys:
+            raise ConfigError(str(k), f"unknown key; valid keys: {', '.join(valid_keys)}")
     name = doc.get("name", source.stem)
     if not isinstance(name, str) or not name or any(c in name for c in "/\\"):
         raise ConfigError("name", f"expected a non-empty name without '/', got {name!r}")
@@ -322,7 +327,7 @@ def sweep_from_dict(doc: Any, source: Path) -> Sweep:
     if not isinstance(description, str):
         raise ConfigError("description", f"expected text, got {description!r}")
     if "scenarios" not in doc:
-        raise ConfigError("scenarios", "required key missing (scenario files, relative to here)")
+        raise ConfigError("scenarios", f"required key missing ({scenarios_hint})")
     scenarios = _scenario_paths(doc["scenarios"], source.parent)
     overrides = doc.get("set") or []
     if isinstance(overrides, str):
@@ -331,6 +336,18 @@ def sweep_from_dict(doc: Any, source: Path) -> Sweep:
         isinstance(o, str) and "=" in o for o in overrides
     ):
         raise ConfigError("set", f"expected a list of key.path=value strings, got {overrides!r}")
+    return name, description, scenarios, overrides
+
+
+def sweep_from_dict(doc: Any, source: Path) -> Sweep:
+    """Validates a parsed sweep document; ``source`` is the file (paths are relative to it).
+
+    Raises:
+      ConfigError: naming the key and the problem (the caller adds the file).
+    """
+    name, description, scenarios, overrides = document_header(
+        doc, source, _SWEEP_KEYS, "sweep", "scenario files, relative to here"
+    )
     sample_seed = doc.get("sample_seed", 0)
     if isinstance(sample_seed, bool) or not (isinstance(sample_seed, int) and sample_seed >= 0):
         raise ConfigError("sample_seed", f"expected an integer >= 0, got {sample_seed!r}")

@@ -50,7 +50,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 from quadmj.errors import ConfigError
-from quadmj.experiments.spec import _scenario_paths, _seeds, _yaml_value
+from quadmj.experiments.spec import _seeds, _yaml_value, document_header
 
 if TYPE_CHECKING:
     import optuna
@@ -390,27 +390,9 @@ def tune_from_dict(doc: Any, source: Path) -> TuneSpec:
     from quadmj.controllers import registry
     from quadmj.experiments.plan import _load, read_scenario
 
-    if not isinstance(doc, Mapping):
-        raise ConfigError("", f"expected a mapping of tune keys at the top level, got {doc!r}")
-    for k in doc:
-        if k not in _TUNE_KEYS:
-            raise ConfigError(str(k), f"unknown key; valid keys: {', '.join(_TUNE_KEYS)}")
-    name = doc.get("name", source.stem)
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\"):
-        raise ConfigError("name", f"expected a non-empty name without '/', got {name!r}")
-    description = doc.get("description") or ""
-    if not isinstance(description, str):
-        raise ConfigError("description", f"expected text, got {description!r}")
-    if "scenarios" not in doc:
-        raise ConfigError("scenarios", "required key missing (the training scenarios)")
-    scenarios = _scenario_paths(doc["scenarios"], source.parent)
-    overrides = doc.get("set") or []
-    if isinstance(overrides, str):
-        overrides = [overrides]
-    if not isinstance(overrides, list) or not all(
-        isinstance(o, str) and "=" in o for o in overrides
-    ):
-        raise ConfigError("set", f"expected a list of key.path=value strings, got {overrides!r}")
+    name, description, scenarios, overrides = document_header(
+        doc, source, _TUNE_KEYS, "tune", "the training scenarios"
+    )
 
     controller = doc.get("controller")
     base: list[str] = []
