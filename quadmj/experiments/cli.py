@@ -52,6 +52,19 @@ def _add_worker_flags(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_progress_flags(p: argparse.ArgumentParser) -> None:
+    """--progress / --no-progress (default: the tqdm bar only when stderr is a terminal)."""
+    bar = p.add_mutually_exclusive_group()
+    bar.add_argument(
+        "--progress",
+        dest="progress",
+        action="store_true",
+        default=None,
+        help="show the progress bar even when stderr is not a terminal",
+    )
+    bar.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+
+
 def sweep_parser() -> argparse.ArgumentParser:
     """The parser of ``python -m quadmj.sweep``."""
     p = argparse.ArgumentParser(
@@ -100,15 +113,7 @@ def sweep_parser() -> argparse.ArgumentParser:
     )
     _add_worker_flags(p)
     p.add_argument("--no-plots", action="store_true", help="write no PNG plots")
-    bar = p.add_mutually_exclusive_group()
-    bar.add_argument(
-        "--progress",
-        dest="progress",
-        action="store_true",
-        default=None,
-        help="show the progress bar even when stderr is not a terminal",
-    )
-    bar.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+    add_progress_flags(p)
     p.add_argument(
         "--dry-run",
         action="store_true",

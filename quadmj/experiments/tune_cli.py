@@ -18,7 +18,7 @@ def build_parser() -> Any:
     import os
 
     from quadmj import __version__, _cli
-    from quadmj.experiments.cli import _add_worker_flags
+    from quadmj.experiments.cli import _add_worker_flags, add_progress_flags
 
     p = argparse.ArgumentParser(
         prog="python -m quadmj.tune",
@@ -68,15 +68,7 @@ def build_parser() -> Any:
     _add_worker_flags(p)
     p.add_argument("--no-test", action="store_true", help="skip the test seeds")
     p.add_argument("--no-plots", action="store_true", help="write no PNG plots")
-    bar = p.add_mutually_exclusive_group()
-    bar.add_argument(
-        "--progress",
-        dest="progress",
-        action="store_true",
-        default=None,
-        help="show the progress bar even when stderr is not a terminal",
-    )
-    bar.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+    add_progress_flags(p)
     p.add_argument(
         "--dry-run",
         action="store_true",
