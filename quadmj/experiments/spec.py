@@ -12,13 +12,15 @@ import json
 import math
 import re
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from quadmj.errors import ConfigError
 from quadmj.experiments.records import FIXED_COLUMNS
+
+T = TypeVar("T")
 
 RANGE_MAX = 100_000
 """The most values one axis may expand to."""
@@ -403,14 +405,24 @@ def load_sweep(path: str | Path) -> Sweep:
     Raises:
       ConfigError: one line, ``<file>: <key>: <problem>``.
     """
+    return load_document(path, "sweep", sweep_from_dict)
+
+
+def load_document(path: str | Path, kind: str, from_dict: Callable[[Any, Path], T]) -> T:
+    """Reads a YAML experiment file (``kind``: sweep or tune) and validates it with
+    ``from_dict(doc, resolved path)``.
+
+    Raises:
+      ConfigError: one line, ``<file>: <key>: <problem>`` (an empty file included).
+    """
     from quadmj.scenario import read_yaml_file
 
     path = Path(path)
     source = path.name or str(path)
     doc = read_yaml_file(path)
     if doc is None:
-        raise ConfigError("", "file is empty; expected a mapping of sweep keys", source)
+        raise ConfigError("", f"file is empty; expected a mapping of {kind} keys", source)
     try:
-        return sweep_from_dict(doc, path.resolve())
+        return from_dict(doc, path.resolve())
     except ConfigError as err:
         raise ConfigError(err.key, err.message, err.source or source) from None

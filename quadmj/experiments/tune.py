@@ -50,7 +50,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 from quadmj.errors import ConfigError
-from quadmj.experiments.spec import _seeds, _yaml_value, document_header
+from quadmj.experiments.spec import _seeds, _yaml_value, document_header, load_document
 
 if TYPE_CHECKING:
     import optuna
@@ -558,17 +558,7 @@ def load_tune(path: str | Path) -> TuneSpec:
     Raises:
       ConfigError: one line, ``<file>: <key>: <problem>``.
     """
-    from quadmj.scenario import read_yaml_file
-
-    path = Path(path)
-    source = path.name or str(path)
-    doc = read_yaml_file(path)
-    if doc is None:
-        raise ConfigError("", "file is empty; expected a mapping of tune keys", source)
-    try:
-        return tune_from_dict(doc, path.resolve())
-    except ConfigError as err:
-        raise ConfigError(err.key, err.message, err.source or source) from None
+    return load_document(path, "tune", tune_from_dict)
 
 
 # ----------------------------------------------------------------------------------------------
