@@ -491,14 +491,23 @@ class RayExecutor(Executor):
                         on_record(rec)
                 if self.run_timeout is not None:
                     now = time.monotonic()
-                    for ref, (gid, t0) in inflight.items():
-                        if ref not in cancelled and now - t0 > self.run_timeout * len(groups[gid]):
-                            ray.cancel(ref, force=True)
-                            cancelled.add(ref)
+                    late = [
+                        ref
+                        for ref, (gid, t0) in inflight.items()
+                        if ref not in cancelled and now - t0 > self.run_timeout * len(groups[gid])
+                    ]
+                    for ref in _still_running(ray, late):
+                        ray.cancel(ref, force=True)
+                        cancelled.add(ref)
         except BaseException:
-            for ref in inflight:  # interrupted: stop what runs (Ray may be half gone already)
-                with contextlib.suppress(Exception):
-                    ray.cancel(ref, force=True)
+            # Interrupted: stop what runs. A local instance goes down whole in close(), which
+            # kills its workers; cancelling one by one there would only race Ray's own
+            # bookkeeping (a task that finishes as it is cancelled aborts the driver: Ray's
+            # "Tried to complete task that was not pending", ray-project/ray#54846).
+            if self.address:
+                for ref in _still_running(ray, list(inflight)):
+                    with contextlib.suppress(Exception):  # Ray may be half gone already
+                        ray.cancel(ref, force=True)
             raise
 
     def close(self) -> None:
@@ -508,6 +517,16 @@ class RayExecutor(Executor):
             ray.shutdown()
             self._started = False
         self._remote = None
+
+
+def _still_running(ray: Any, refs: list[Any]) -> list[Any]:
+    """The refs of ``refs`` whose task has not finished: only those are worth a cancel."""
+    if not refs:
+        return []
+    with contextlib.suppress(Exception):
+        _, running = ray.wait(refs, num_returns=len(refs), timeout=0)
+        return list(running)
+    return refs
 
 
 def make_executor(

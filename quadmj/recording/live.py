@@ -35,6 +35,7 @@ DEFAULT_PORT = 9876
 """Rerun's default gRPC port (viewer and server)."""
 
 SPAWN_TIMEOUT_S = 15.0
+SPAWN_SETTLE_S = 1.5  # how long a viewer that listens is watched before it counts as running
 """How long ``--spawn`` waits for the new viewer to listen."""
 
 CONNECT_TIMEOUT_S = 2.0
@@ -128,17 +129,28 @@ def spawn_viewer(port: int = DEFAULT_PORT) -> LiveView:
     deadline = time.monotonic() + SPAWN_TIMEOUT_S
     while not _reachable("127.0.0.1", port, timeout=0.2):
         if proc.poll() is not None:
-            raise ConnectionError(
-                f"--spawn: the Rerun viewer exited at once (status {proc.returncode}; no display?);"
-                " use --connect to a running viewer or server"
-            )
+            raise _exited(proc)
         if time.monotonic() > deadline:
             raise ConnectionError(
                 f"--spawn: the Rerun viewer did not listen on port {port} within "
                 f"{SPAWN_TIMEOUT_S:g} s; use --connect to a running viewer or server"
             )
         time.sleep(0.1)
+    # A viewer with no display starts its server first and dies a moment later, when it opens
+    # its window: listening is not yet living. Watch it for a moment before saying it runs.
+    settle = time.monotonic() + SPAWN_SETTLE_S
+    while time.monotonic() < settle:
+        if proc.poll() is not None:
+            raise _exited(proc)
+        time.sleep(0.1)
     return view
+
+
+def _exited(proc: subprocess.Popen) -> ConnectionError:
+    return ConnectionError(
+        f"--spawn: the Rerun viewer exited at once (status {proc.returncode}; no display?);"
+        " use --connect to a running viewer or server"
+    )
 
 
 def _start_viewer(exe: str, port: int) -> subprocess.Popen:
