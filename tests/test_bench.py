@@ -173,3 +173,126 @@ def test_cli_exit_codes(tmp_path, capsys):
     )
     assert code == 0
     assert sorted(p.name for p in out.iterdir()) == ["results.json", "results.md"]
+
+
+# ----------------------------------------------------------------------------------------------
+# The vehicle axis (issue 20): --vehicles, each vehicle's default gains and tuned sets
+# ----------------------------------------------------------------------------------------------
+
+
+def test_vehicle_axis_flies_each_vehicles_default_gains():
+    from quadmj.controllers.gains import blf_gains
+    from quadmj.controllers.hierarchical_blf import HierarchicalBLF
+    from quadmj.experiments.bench import as_sweep, tuned_columns
+    from quadmj.experiments.plan import plan
+    from quadmj.resources import bundled_vehicles, default_scene
+    from quadmj.vehicle_models import nominal_vehicle, reference_vehicle
+
+    files = [SCENARIOS / "step_x.yaml"]
+    wanted = ["paper", "lee_oracle_stiff", "paper_tuned"]
+    runs = plan(as_sweep(files, wanted, 0.2, ["paper", "crazyflie"]), invalid="refuse")
+    points = [(r.axes["plant.vehicle"], r.axes["controller"]) for r in runs]
+    cf_tuned = "paper_tuned" in tuned_columns("crazyflie")  # vehtune may store one
+    assert points == [
+        ("paper", "paper"),
+        ("paper", "lee_oracle_stiff"),
+        ("paper", "paper_tuned"),
+        ("crazyflie", "paper"),
+        *([("crazyflie", "paper_tuned")] if cf_tuned else []),
+    ]
+    # the `paper` column on each vehicle flies that vehicle's derived gains (the printed ones on
+    # the paper's vehicle), computed here from the vehicle files directly
+    reference = reference_vehicle()
+    for run in runs[:1] + runs[3:4]:
+        name = run.axes["plant.vehicle"]
+        assert f"plant.vehicle={name}" in run.overrides
+        nominal = nominal_vehicle(default_scene(), bundled_vehicles()[name])
+        expected = blf_gains(nominal, HierarchicalBLF.GAINS, reference)
+        gains = run.scenario.controller.gains
+        assert gains["K_e"] == tuple(expected["K_e"])
+        assert gains["kp"] == tuple(expected["kp"])
+    assert runs[0].scenario.controller.gains["K_e"] == tuple(HierarchicalBLF.GAINS["K_e"])
+    assert runs[3].scenario.controller.gains["K_e"] != runs[0].scenario.controller.gains["K_e"]
+
+    cells = bench.run_matrix(files, ["paper"], quick=0.2, vehicles=["crazyflie"])
+    (cell,) = cells
+    assert cell["vehicle"] == "crazyflie" and cell["controller"] == "paper"
+    from quadmj.scenario import load_scenario
+    from quadmj.simulate import run as simulate
+
+    direct = simulate(
+        load_scenario(
+            files[0], ["plant.vehicle=crazyflie", *bench.CONTROLLERS["paper"], "duration=0.2"]
+        ),
+        keep_episode=False,
+    )
+    assert cell["metrics"]["position_error_max_m"] == direct.metrics["position_error_max_m"]
+
+
+def test_vehicle_axis_reads_the_vehicles_own_tuned_sets(tmp_path, monkeypatch):
+    import shutil
+
+    from quadmj import resources
+    from quadmj.experiments.bench import vehicle_columns
+
+    tunes = tmp_path / "tunes"
+    shutil.copytree(resources.tune_dir() / "tuned" / "paper", tunes / "tuned" / "paper")
+    (tunes / "tuned" / "hummingbird").mkdir()
+    (tunes / "tuned" / "hummingbird" / "lee_oracle.yaml").write_text(
+        "# Made by: python -m quadmj.tune x.yaml\nkx: 9.5\n"
+    )
+    monkeypatch.setattr(resources, "tune_dir", lambda: tunes)
+    paper, hb = vehicle_columns(["paper", "hummingbird"], ["lee_oracle_tuned", "paper_tuned"])
+    assert set(paper.columns) == {"lee_oracle_tuned", "paper_tuned"} and not paper.left_out
+    assert hb.columns == {
+        "lee_oracle_tuned": (
+            "controller.name=lee_oracle",
+            'controller.gains={"kx": 9.5}',
+            "controller.oracle=[velocity]",
+        )
+    }
+    assert "tuned/hummingbird/lee_oracle.yaml" in hb.descriptions["lee_oracle_tuned"]
+    (note,) = hb.left_out
+    assert note.startswith("paper_tuned: left out") and "tunes/tuned/hummingbird/" in note
+
+
+def test_vehicle_axis_cli(tmp_path, capsys):
+    out = tmp_path / "o"
+    step = str(SCENARIOS / "step_x.yaml")
+    assert bench.main(["--scenarios", step, "--vehicles", "paper", "nope", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "'nope'" in err and "crazyflie, hummingbird, paper, px4_quadx" in err
+    assert not out.exists()
+    assert bench.main(["--scenarios", step, "--vehicles", "paper,paper", "--out", str(out)]) == 2
+    assert "twice" in capsys.readouterr().err
+    noise = str(SCENARIOS / "noise_gnss.yaml")
+    code = bench.main(
+        [
+            "--scenarios", step, noise,
+            "--vehicles", "paper", "crazyflie",
+            "--controllers", "scenario,lee_oracle_stiff",
+            "--quick", "0.2", "--no-plots", "--quiet", "--out", str(out),
+        ]
+    )  # fmt: skip
+    assert code == 0
+    assert sorted(p.name for p in out.iterdir()) == ["crazyflie", "paper", "results.md"]
+    index = (out / "results.md").read_text()
+    assert "[`crazyflie`](crazyflie/results.md)" in index
+    assert "`crazyflie`: lee_oracle_stiff: left out" in index
+    cf = (out / "crazyflie" / "results.md").read_text()
+    assert "on the `crazyflie` vehicle" in cf and "`--set plant.vehicle=crazyflie`" in cf
+    assert "lee_oracle_stiff" not in cf.split("## Verdict")[1]
+    # the scenario's own controller: the gains it sets, and whose defaults the rest are
+    assert "`hierarchical_blf` (default gains for crazyflie)" in cf
+    assert (
+        "`hierarchical_blf {A: 4, B: 3, kp: 4, kd: 4}` (other gains: defaults for crazyflie)"
+        in (cf)
+    )
+    paper = (out / "paper" / "results.md").read_text()
+    assert "`hierarchical_blf` (default gains for paper)" in paper
+    assert "| `step_x` |" in paper.split("## Verdict")[1]
+    doc = json.loads((out / "crazyflie" / "results.json").read_text())
+    assert {c["vehicle"] for c in doc["cells"]} == {"crazyflie"}
+    assert doc["meta"]["vehicle"] == "crazyflie"
+    assert all(set(c) == CELL_KEYS | {"vehicle"} for c in doc["cells"])

@@ -18,9 +18,16 @@ from typing import Any
 
 from quadmj import __version__, _cli
 from quadmj.errors import ConfigError
-from quadmj.experiments.bench import CONTROLLERS, as_sweep, machine, run_matrix
+from quadmj.experiments.bench import (
+    CONTROLLERS,
+    VEHICLE_AXIS,
+    as_sweep,
+    machine,
+    run_matrix,
+    vehicle_columns,
+)
 from quadmj.experiments.executors import DEFAULT_RETRIES, check_retries, check_run_timeout
-from quadmj.experiments.pipeline import run_sweep, write_results
+from quadmj.experiments.pipeline import run_sweep, write_results, write_vehicle_results
 from quadmj.experiments.plan import plan
 from quadmj.experiments.records import RECORD_MODES
 from quadmj.experiments.spec import load_sweep
@@ -233,8 +240,20 @@ def bench_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--controllers",
-        default=",".join(CONTROLLERS),
-        help=f"comma-separated columns (default: {','.join(CONTROLLERS)})",
+        default=None,
+        help=f"comma-separated columns (default: {','.join(CONTROLLERS)}; with --vehicles, "
+        "every *_tuned column a vehicle has a stored set for)",
+    )
+    p.add_argument(
+        "--vehicles",
+        nargs="+",
+        default=None,
+        metavar="VEHICLE",
+        help="fly the matrix on each of these vehicles (bundled names, e.g. paper crazyflie "
+        "hummingbird px4_quadx, or vehicle MJCF files; commas also separate): "
+        "--set plant.vehicle=VEHICLE on every cell, each vehicle's default gains, its own "
+        "tunes/tuned/<vehicle>/ sets; one folder per vehicle in --out (default: each "
+        "scenario's own vehicle, one folder)",
     )
     p.add_argument("--out", type=Path, default=Path("bench_out"), help="output directory")
     p.add_argument(
@@ -257,7 +276,15 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
     args = _cli.parse_args(parser, raw)
     if isinstance(args, int):  # --help (0) or a usage error (2, message already printed)
         return args
-    columns = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    vehicles = (
+        None
+        if args.vehicles is None
+        else [v.strip() for arg in args.vehicles for v in arg.split(",") if v.strip()]
+    )
+    if args.controllers is not None:
+        columns: list[str] | None = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    else:
+        columns = None if vehicles is not None else list(CONTROLLERS)
     t0 = time.perf_counter()
     try:
         if args.jobs < 1:
@@ -266,7 +293,9 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
         run_timeout = check_run_timeout(args.run_timeout)
         from quadmj.preflight import check_output_dir
 
-        plan(as_sweep(args.scenarios, columns, args.quick), invalid="refuse")  # bad input first
+        per_vehicle = None if vehicles is None else vehicle_columns(vehicles, columns)
+        sweep = as_sweep(args.scenarios, columns, args.quick, vehicles)
+        plan(sweep, invalid="refuse")  # bad input first
         check_output_dir(args.out)  # a bad --out is found before the matrix runs, not after
         from quadmj.batch import check_batch
 
@@ -280,11 +309,14 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
             log=None if args.quiet else sys.stderr,
             retries=retries,
             run_timeout=run_timeout,
+            vehicles=vehicles,
         )
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     from quadmj.simulate import versions
+
+    assert columns is not None or per_vehicle is not None
 
     wall = time.perf_counter() - t0
     meta = {
@@ -295,9 +327,24 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
         "wall_s": wall,
         "jobs": args.jobs,
         "quick": args.quick,
-        "controllers": {c: list(CONTROLLERS[c]) for c in columns},
     }
-    written = write_results(cells, args.out, meta, make_plots=not args.no_plots)
+    if per_vehicle is None:
+        assert columns is not None
+        meta["controllers"] = {c: list(CONTROLLERS[c]) for c in columns}
+        written = write_results(cells, args.out, meta, make_plots=not args.no_plots)
+    else:
+        meta["vehicles"] = [v.name for v in per_vehicle]
+        extra = {
+            v.name: {
+                "vehicle": v.name,
+                "vehicle_override": f"{VEHICLE_AXIS}={v.vehicle}",
+                "controllers": {c: list(ov) for c, ov in v.columns.items()},
+                "descriptions": dict(v.descriptions),
+                "left_out": list(v.left_out),
+            }
+            for v in per_vehicle
+        }
+        written = write_vehicle_results(cells, args.out, meta, extra, make_plots=not args.no_plots)
     n_pass = sum(c["status"] == "pass" for c in cells)
     n_ref = sum(c["status"] == "refused" for c in cells)
     errors = [c for c in cells if c["status"] == "error"]

@@ -19,7 +19,12 @@ from quadmj.experiments.plan import plan
 from quadmj.experiments.plots import bench_plots, plot_summary
 from quadmj.experiments.spec import Sweep
 from quadmj.experiments.statistics import summarize
-from quadmj.experiments.summary import bench_json, bench_markdown, summary_markdown
+from quadmj.experiments.summary import (
+    bench_json,
+    bench_markdown,
+    summary_markdown,
+    vehicles_markdown,
+)
 from quadmj.experiments.tables import table_rows, to_table, write_table
 from quadmj.outputs import remove_stale_temporaries
 
@@ -134,3 +139,24 @@ def write_results(
     if make_plots:
         written += bench_plots(cells, out)
     return written
+
+
+def write_vehicle_results(
+    cells: Sequence[Mapping[str, Any]],
+    out: Path,
+    meta: Mapping[str, Any],
+    per_vehicle: Mapping[str, Mapping[str, Any]],
+    make_plots: bool = True,
+) -> list[Path]:
+    """Writes a bench with a vehicle axis: ``out/<vehicle>/`` as :func:`write_results` writes one
+    matrix (its cells, ``meta`` updated by ``per_vehicle[vehicle]``: ``vehicle``,
+    ``vehicle_override``, ``controllers``, ``descriptions``, ``left_out``), and the index
+    ``out/results.md`` (:func:`~quadmj.experiments.summary.vehicles_markdown`)."""
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    for name, extra in per_vehicle.items():
+        sub = [c for c in cells if c.get("vehicle") == name]
+        written += write_results(sub, out / name, {**meta, **extra}, make_plots=make_plots)
+    index = out / "results.md"
+    index.write_text(vehicles_markdown(cells, meta, per_vehicle), encoding="utf-8")
+    return [index, *written]

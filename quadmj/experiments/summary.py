@@ -4,6 +4,7 @@ and the bench's ``results.md`` / ``results.json`` (the controllers x scenarios t
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from quadmj.errors import ConfigError
@@ -100,19 +101,32 @@ def _verdict(cell: Mapping[str, Any]) -> str:
     return f"**FAIL**{mark} ({'; '.join(bits)})" if bits else f"**FAIL**{mark}"
 
 
-def _scenario_controller(path: str) -> str:
+def _vehicle_label(sc: Any) -> str:
+    """The name of a scenario's vehicle: its bundled name, the file's stem, or the scene's."""
+    vehicle = sc.plant.vehicle
+    if vehicle is None:
+        return f"the vehicle of {sc.plant.model.name}"
+    from quadmj.resources import bundled_vehicles
+
+    for name, path in bundled_vehicles().items():
+        if Path(path).resolve() == Path(vehicle).resolve():
+            return name
+    return Path(vehicle).stem
+
+
+def _scenario_controller(path: str, overrides: Sequence[str] = ()) -> str:
+    """The scenario's own controller and the gains it flies: those the scenario sets that differ
+    from the controller's default gains for its vehicle (after ``overrides``, e.g. the bench's
+    ``plant.vehicle=...``), and which vehicle's defaults the rest are."""
     from quadmj.scenario import load_scenario
 
-    sc = load_scenario(path)
-    cls_gains: dict[str, Any] = {}
-    try:
-        from quadmj.controllers import registry
-
-        defaults = registry.get(sc.controller.name).GAINS
+    sc = load_scenario(path, list(overrides))
+    try:  # the controller's defaults for this vehicle: the same scenario with its gains reset
+        defaults = load_scenario(path, [*overrides, "controller.gains={}"]).controller.gains
         cls_gains = {
             k: v for k, v in sc.controller.gains.items() if k in defaults and v != defaults[k]
         }
-    except Exception:  # pragma: no cover - a plugin that fails to import
+    except ConfigError:  # pragma: no cover - a plugin that needs the gains the scenario sets
         cls_gains = dict(sc.controller.gains)
 
     def show(v: Any) -> str:
@@ -131,7 +145,8 @@ def _scenario_controller(path: str) -> str:
         text += " {" + ", ".join(f"{k}: {show(v)}" for k, v in cls_gains.items()) + "}"
     if sc.controller.oracle:
         text += f" oracle: [{', '.join(sc.controller.oracle)}]"
-    return text
+    rest = "other gains: defaults" if cls_gains else "default gains"
+    return f"`{text}` ({rest} for {_vehicle_label(sc)})"
 
 
 def _table(
@@ -164,8 +179,12 @@ def bench_markdown(cells: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) 
     oracle_cols = {c["controller"] for c in cells if c["uses_velocity"]}
     headers = {c: f"{c}{ORACLE_MARK}" if c in oracle_cols else c for c in cols}
     v = meta.get("versions", {})
+    vehicle = meta.get("vehicle")
+    title = "# quadmj benchmark: controllers side by side"
+    if vehicle is not None:
+        title += f" on the `{vehicle}` vehicle"
     out = [
-        "# quadmj benchmark: controllers side by side",
+        title,
         "",
         f"- command: `{meta['command']}`",
         f"- date: {meta['date']}; wall time {meta['wall_s']:.0f} s for {len(cells)} cells"
@@ -177,10 +196,20 @@ def bench_markdown(cells: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) 
     ]
     if meta.get("quick") is not None:
         out.append(f"- **quick mode**: durations capped at {meta['quick']:g} s (smoke test only)")
+    if vehicle is not None:
+        out.append(
+            f"- vehicle: `{vehicle}`, on every cell (`--set {meta['vehicle_override']}` before"
+            " the column's overrides); every column that resets the gains flies the"
+            " controller's default gains for this vehicle (docs/vehicles.md, \"Controllers on"
+            " each vehicle\"); the thresholds are each scenario's own"
+        )
     out += ["", "Columns (each a set of `--set` overrides on top of the scenario):", ""]
+    descriptions = {**DESCRIPTIONS, **meta.get("descriptions", {})}
     for col in cols:
         ov = " ".join(f"`{o}`" for o in meta["controllers"].get(col, ())) or "(none)"
-        out.append(f"- **{headers[col]}**: {DESCRIPTIONS.get(col, 'custom column')}; {ov}")
+        out.append(f"- **{headers[col]}**: {descriptions.get(col, 'custom column')}; {ov}")
+    for note in meta.get("left_out", ()):
+        out.append(f"- *{note}*")
     out += [
         "",
         f"{ORACLE_MARK} reads the true velocity through the oracle channel (`uses_velocity: "
@@ -193,17 +222,19 @@ def bench_markdown(cells: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) 
         "axis, att_rpy: attitude error, settle: settling time, sat: rotor saturation, w_max: "
         "rotor speed, barrier: barrier margin; =null: the metric does not exist for this "
         "controller, e.g. no barrier, or never settled, and a null never passes). The last column "
-        "names the scenario's own controller.",
+        "names the scenario's own controller and the gains it flies: those the scenario sets that "
+        "differ from the controller's default gains for the vehicle, the rest those defaults.",
         "",
     ]
     grid = {k: _verdict(c) for k, c in by.items()}
     scen_ctrl = {}
+    on_vehicle = [meta["vehicle_override"]] if vehicle is not None else []
     for r in rows:
         try:
-            scen_ctrl[r] = _scenario_controller(files[r])
+            scen_ctrl[r] = _scenario_controller(files[r], on_vehicle)
         except (ConfigError, OSError):
             scen_ctrl[r] = "?"
-        grid[(r, "_gate")] = f"`{scen_ctrl[r]}`"
+        grid[(r, "_gate")] = scen_ctrl[r]
     hdr = {**headers, "_gate": "scenario's controller"}
     out += _table(rows, [*cols, "_gate"], grid, hdr)
 
@@ -251,6 +282,82 @@ def bench_markdown(cells: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) 
         out += ["", "## Refused cells", ""]
         for c in refused:
             out.append(f"- `{c['scenario']}` × {c['controller']}: {c['refused_reason']}")
+    return "\n".join(out) + "\n"
+
+
+def vehicles_markdown(
+    cells: Sequence[Mapping[str, Any]],
+    meta: Mapping[str, Any],
+    per_vehicle: Mapping[str, Mapping[str, Any]],
+) -> str:
+    """The ``results.md`` index of a bench with a vehicle axis: per vehicle and column, how many
+    cells pass and how many stopped early, and a link to the vehicle's own ``results.md``.
+
+    ``per_vehicle``: vehicle label -> its ``results.md`` meta (``controllers``, ``left_out``).
+    """
+    vehicles = list(per_vehicle)
+    cols: list[str] = []
+    for c in cells:
+        if c["controller"] not in cols:
+            cols.append(c["controller"])
+    scenarios = list(dict.fromkeys(c["scenario"] for c in cells))
+    v = meta.get("versions", {})
+    out = [
+        "# quadmj benchmark: vehicles x controllers x scenarios",
+        "",
+        f"- command: `{meta['command']}`",
+        f"- date: {meta['date']}; wall time {meta['wall_s']:.0f} s for {len(cells)} cells"
+        f" ({meta['jobs']} job(s))",
+        f"- machine: {meta['machine']}",
+        "- versions: "
+        + ", ".join(f"{k} {v[k]}" for k in ("quadmj", "mujoco", "numpy", "python") if k in v)
+        + (f", git {str(v['git_commit'])[:12]}" if v.get("git_commit") else ""),
+    ]
+    if meta.get("quick") is not None:
+        out.append(f"- **quick mode**: durations capped at {meta['quick']:g} s (smoke test only)")
+    out += [
+        f"- scenarios ({len(scenarios)}): " + ", ".join(f"`{s}`" for s in scenarios),
+        "",
+        "One folder per vehicle (`<vehicle>/results.md`, `results.json` and the plots): the"
+        " scenarios x columns of that vehicle, every cell with `--set plant.vehicle=<vehicle>`;"
+        " every column that resets the gains flies the controller's default gains for that"
+        " vehicle (docs/vehicles.md). Each cell is judged by its scenario's own thresholds"
+        " (written for the scenario's vehicle, the paper's for the bundled scenarios): the"
+        " metrics tables of each vehicle are the comparison, this table only counts.",
+        "",
+        "Cells that pass / cells (early stops: fly-away, ground contact, barrier crossed, ...;"
+        " refused); – : the column does not fly on that vehicle (see the notes).",
+        "",
+    ]
+    grid: dict[tuple[str, str], str] = {}
+    for name in vehicles:
+        for col in cols:
+            sub = [c for c in cells if c.get("vehicle") == name and c["controller"] == col]
+            if not sub:
+                grid[(name, col)] = "–"
+                continue
+            n_pass = sum(c["status"] == "pass" for c in sub)
+            early = sum(
+                c["status"] != "refused"
+                and c["termination"] is not None
+                and c["termination"] not in NORMAL_ENDS
+                for c in sub
+            )
+            refused = sum(c["status"] == "refused" for c in sub)
+            text = f"{n_pass}/{len(sub)}"
+            extra = [f"{early} early stop(s)"] if early else []
+            extra += [f"{refused} refused"] if refused else []
+            grid[(name, col)] = text + (f" ({', '.join(extra)})" if extra else "")
+    headers = {c: c for c in cols}
+    lines = _table(vehicles, cols, grid, headers, first="vehicle")
+    out += [
+        ln.replace(f"| `{n}` |", f"| [`{n}`]({n}/results.md) |", 1)
+        for ln, n in zip(lines, ["", "", *vehicles], strict=True)
+    ]
+    notes = [(n, note) for n, m in per_vehicle.items() for note in m.get("left_out", ())]
+    if notes:
+        out += ["", "Left out:", ""]
+        out += [f"- `{n}`: {note}" for n, note in notes]
     return "\n".join(out) + "\n"
 
 
