@@ -500,6 +500,27 @@ def vehicle_body(model: mujoco.MjModel) -> int:
         raise ModelError(f"the model has no site '{IMU_SITE}' (it marks the vehicle body)") from exc
 
 
+def vehicle_extent(model: mujoco.MjModel) -> float:
+    """The vehicle's size [m]: the largest distance from its body origin (the CoM) reached by a
+    geom of the vehicle body or its children (the geom's centre plus its bounding radius,
+    ``geom_rbound``), in the model's default pose: the radius of a sphere about the CoM that
+    holds the whole drawn vehicle, rotor discs included (0.356 m for the paper's airframe,
+    0.075 m for the Crazyflie). 0 for a vehicle without geoms."""
+    root = vehicle_body(model)
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    subtree = {root}
+    for b in range(root + 1, model.nbody):  # parents always precede children in MuJoCo
+        if int(model.body_parentid[b]) in subtree:
+            subtree.add(b)
+    reach = [
+        float(np.linalg.norm(data.geom_xpos[g] - data.xpos[root])) + float(model.geom_rbound[g])
+        for g in range(model.ngeom)
+        if int(model.geom_bodyid[g]) in subtree
+    ]
+    return max(reach, default=0.0)
+
+
 def _site_axis(quat: np.ndarray) -> tuple[float, float, float]:
     """The z axis of a site frame (rotation of e3 by its wxyz quaternion), exact for identity."""
     w, x, y, z = (float(v) for v in quat)

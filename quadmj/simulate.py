@@ -56,6 +56,7 @@ from quadmj.plant import (
     compile_spec,
     load_spec,
     mujoco_warnings,
+    vehicle_extent,
     vehicle_params,
 )
 from quadmj.preflight import check_resources
@@ -910,6 +911,7 @@ def _episode_meta(setup: Setup) -> dict[str, Any]:
         "timestep": sc.timestep,
         "rotor_speed_limits": [vh.rotor_speed_min, vh.rotor_speed_max],
         "hover_force_n": vh.mass * vh.gravity / 4.0,
+        "vehicle_extent_m": vehicle_extent(setup.plant.model),
     }
     if setup.disturbances.has_wind and setup.plant.air is None:
         meta["warnings"] = [

@@ -374,3 +374,48 @@ def test_recording_context_of_a_foreign_meta_is_empty_not_an_error():
     assert ctx.transient_window("yaw") == (0.0, 3.0)
     limits = RecordingContext.from_meta({"rotor_speed_limits": [0.0, float("inf")]})
     assert limits.rotor_speed_limits is None
+
+
+def _eye_distance(eye) -> float:
+    pos = np.asarray(eye.position.as_arrow_array().to_pylist()[0])
+    target = np.asarray(eye.look_target.as_arrow_array().to_pylist()[0])
+    return float(np.linalg.norm(pos - target))
+
+
+def test_camera_padding_follows_the_vehicle_size():
+    hover = {
+        "scenario": {
+            "name": "h",
+            "duration": 5.0,
+            "reference": {"type": "hover", "origin": [0.0, 0.0, 1.0]},
+            "initial": {"position": [0.0, 0.0, 1.0]},
+        }
+    }
+    small = _eye_distance(camera({**hover, "vehicle_extent_m": 0.075}))
+    large = _eye_distance(camera({**hover, "vehicle_extent_m": 0.46}))
+    unknown = _eye_distance(camera(hover))  # an older recording: the paper's 0.35 m padding
+    # a hover's box is a point padded on every side: half-diagonal sqrt(3) pad, pad = the size
+    assert small / large == pytest.approx(0.075 / 0.46, rel=1e-6)  # rerun keeps float32
+    assert small == pytest.approx(2.2 * np.sqrt(3) * 0.075, rel=1e-6)
+    assert unknown == pytest.approx(2.2 * np.sqrt(3) * 0.35, rel=1e-6)
+    # a path much larger than the vehicle: the padding adds one extent on every side
+    path = {**hover, "scenario": {**hover["scenario"], "initial": {"position": [4.0, 0, 1.0]}}}
+    d = _eye_distance(camera({**path, "vehicle_extent_m": 0.1}))
+    half = 0.5 * np.linalg.norm([4.0 + 0.2, 0.2, 0.2])
+    assert d == pytest.approx(2.2 * half, rel=1e-6)
+
+
+def test_vehicle_extent_is_the_farthest_geom_reach(tmp_path):
+    import mujoco
+
+    from quadmj.plant import vehicle_extent
+
+    xml = tmp_path / "v.xml"
+    xml.write_text(
+        "<mujoco><worldbody><body name='quadrotor' pos='0 0 1'><freejoint/>"
+        "<site name='imu'/><geom type='sphere' size='0.05' pos='0.3 0 0' mass='1'/>"
+        "<body pos='0 -0.1 0'><geom type='sphere' size='0.02' pos='0 -0.1 0' mass='0.1'/></body>"
+        "</body><geom type='plane' size='5 5 0.1'/></worldbody></mujoco>"
+    )
+    model = mujoco.MjModel.from_xml_path(str(xml))
+    assert vehicle_extent(model) == pytest.approx(0.35, rel=1e-12)  # the floor does not count

@@ -51,7 +51,10 @@ TAB_TITLES = (
 )
 """Every tab a recording can have, in order (a tab appears only when its series exist)."""
 
-_VEHICLE_PAD_M = 0.35  # room around the path for the vehicle (arm 0.21 m) and its arrows
+_VEHICLE_PAD_M = 0.35  # a recording that does not know its vehicle's size: the paper's airframe
+_MIN_RADIUS_M = 0.6  # ... and the smallest half-diagonal it frames
+_PAD_PER_EXTENT = 1.0  # room around the path: one vehicle extent (the vehicle, its thrust arrows)
+_MIN_RADIUS_PER_EXTENT = 1.7  # the smallest half-diagonal framed: 1.7 extents (as 0.6 / 0.35)
 _EYE_DIRECTION = np.array([1.0, -1.5, 0.8]) / np.linalg.norm([1.0, -1.5, 0.8])
 _EYE_DISTANCE = 2.2  # x the half-diagonal of the padded box: the whole box in view
 
@@ -71,14 +74,23 @@ def blueprint_for_episode(episode: Any) -> rrb.Blueprint:
 
 
 def camera(meta: Mapping[str, Any] | RecordingContext) -> rrb.EyeControls3D | None:
-    """An orbit eye that frames the reference path and the start, or None (viewer default)."""
-    bounds = as_context(meta).reference_bounds
+    """An orbit eye that frames the reference path and the start, or None (viewer default).
+
+    The box is padded by the vehicle's size (``vehicle_extent_m``, the radius about its CoM
+    that holds every geom: 0.356 m for the paper's airframe, 0.075 m for a Crazyflie, 0.46 m
+    for the PX4 SIH quad-x), so a hover of any vehicle fills the view alike; a recording that
+    does not know its vehicle's size pads by the paper's."""
+    context = as_context(meta)
+    bounds = context.reference_bounds
     if bounds is None:
         return None
-    lo = np.asarray(bounds[0], dtype=np.float64) - _VEHICLE_PAD_M
-    hi = np.asarray(bounds[1], dtype=np.float64) + _VEHICLE_PAD_M
+    extent = context.vehicle_extent_m
+    pad = _VEHICLE_PAD_M if extent is None else _PAD_PER_EXTENT * extent
+    floor = _MIN_RADIUS_M if extent is None else _MIN_RADIUS_PER_EXTENT * extent
+    lo = np.asarray(bounds[0], dtype=np.float64) - pad
+    hi = np.asarray(bounds[1], dtype=np.float64) + pad
     centre = 0.5 * (lo + hi)
-    radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 0.6)
+    radius = max(float(np.linalg.norm(hi - lo)) / 2.0, floor)
     eye = centre + _EYE_DIRECTION * _EYE_DISTANCE * radius
     return rrb.EyeControls3D(
         kind=rrb.Eye3DKind.Orbital,

@@ -2,8 +2,8 @@
 
 Everything the writer, the blueprint and the review layer need to know of a run before its
 first row: the scenario's duration, its events (reference steps, disturbance onsets), the box
-the camera frames, the seed of the recording id, and the vehicle's hover thrust and rotor speed
-limits. A run builds it from its :class:`~quadmj.scenario.Scenario`
+the camera frames, the seed of the recording id, the vehicle's hover thrust, rotor speed
+limits and size. A run builds it from its :class:`~quadmj.scenario.Scenario`
 (:meth:`RecordingContext.from_scenario`, in :func:`quadmj.simulate.run`); a recording of an
 episode builds it from the episode's ``meta`` (:meth:`RecordingContext.from_meta`: the resolved
 scenario in ``meta["scenario"]``, as ``Scenario.to_dict`` wrote it). Both give the same
@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 __all__ = ["RecordingContext", "as_context"]
 
 
-def _positive_force(value: Any) -> float | None:
+def _positive_force(value: Any) -> float | None:  # a positive finite number (a force, a size)
     if isinstance(value, int | float) and math.isfinite(value) and value > 0:
         return float(value)
     return None
@@ -66,6 +66,8 @@ class RecordingContext:
         initial position (the camera's box), None if unusable.
       hover_force_n: m g / 4 [N] (rotor speeds as deviation from hover), None if unknown.
       rotor_speed_limits: (w_min, w_max) [rad/s] when both are finite, else None.
+      vehicle_extent_m: the vehicle's size [m] (:func:`quadmj.plant.vehicle_extent`: the
+        radius about the CoM that holds every geom; the camera's padding), None if unknown.
     """
 
     seed: Any = None
@@ -74,6 +76,7 @@ class RecordingContext:
     reference_bounds: Bounds | None = None
     hover_force_n: float | None = None
     rotor_speed_limits: tuple[float, float] | None = None
+    vehicle_extent_m: float | None = None
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, meta: Mapping[str, Any]) -> RecordingContext:
@@ -92,6 +95,7 @@ class RecordingContext:
             ),
             hover_force_n=_positive_force(meta.get("hover_force_n")),
             rotor_speed_limits=_speed_limits(meta.get("rotor_speed_limits")),
+            vehicle_extent_m=_positive_force(meta.get("vehicle_extent_m")),
         )
 
     @classmethod
@@ -109,6 +113,7 @@ class RecordingContext:
             reference_bounds=reference_bounds(meta),
             hover_force_n=_positive_force(meta.get("hover_force_n")),
             rotor_speed_limits=_speed_limits(meta.get("rotor_speed_limits")),
+            vehicle_extent_m=_positive_force(meta.get("vehicle_extent_m")),
         )
 
     def transient_window(self, kind: str = "start") -> tuple[float, float] | None:
