@@ -121,6 +121,16 @@ def mixing(vehicle: VehicleParams) -> np.ndarray:
     return np.array(cols).T
 
 
+def rotor_tilt(vehicle: VehicleParams) -> float:
+    """The largest angle [rad] between a rotor axis and the body z axis (0 for a flat vehicle,
+    every bundled one): the sideways force that :func:`mixing` leaves out is up to
+    ``sin(tilt)`` of each rotor's thrust."""
+    return max(
+        math.atan2(math.hypot(a[0], a[1]), a[2]) if a != (0.0, 0.0, 1.0) else 0.0
+        for a in vehicle.rotor_axes
+    )
+
+
 def is_paper_layout(vehicle: VehicleParams) -> bool:
     """True when the rotor geometry is exactly the paper's "+" (CONTROL_SPEC 1): hubs
     (0, -l), (-l, 0), (0, l), (l, 0) at any height, axes +zB, spin signs (+1, -1, +1, -1)."""

@@ -42,6 +42,7 @@ import mujoco
 import numpy as np
 
 from quadmj import __version__
+from quadmj.allocation import rotor_tilt
 from quadmj.controllers import registry
 from quadmj.controllers.base import Controller, VehicleParams
 from quadmj.disturbances import build_disturbances
@@ -913,11 +914,22 @@ def _episode_meta(setup: Setup) -> dict[str, Any]:
         "hover_force_n": vh.mass * vh.gravity / 4.0,
         "vehicle_extent_m": vehicle_extent(setup.plant.model),
     }
+    warnings = []
     if setup.disturbances.has_wind and setup.plant.air is None:
-        meta["warnings"] = [
+        warnings.append(
             "disturbances.wind has no effect: the vehicle has no air model (every "
             "plant.aerodynamics term is zero), and wind acts only through it (docs/plant.md, Air)"
-        ]
+        )
+    tilt = rotor_tilt(vh)
+    if tilt > 0.0:
+        warnings.append(
+            f"the vehicle's rotor axes are tilted up to {math.degrees(tilt):.3g} deg from its "
+            f"body z axis: their sideways force (up to {math.sin(tilt):.3g} of each rotor's "
+            "thrust) is not allocated, every controller flies it as an unmodelled disturbance "
+            '(docs/vehicles.md, "Tilted rotors")'
+        )
+    if warnings:
+        meta["warnings"] = warnings
     if ctrl.has_barrier:
         g = ctrl.gains
         meta["barrier_widths"] = {"roll": g.get("kb_phi"), "pitch": g.get("kb_theta")}

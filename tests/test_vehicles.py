@@ -591,3 +591,24 @@ def test_torque_limits_at_hover_are_control_spec_2_1s_on_the_paper_vehicle(own_v
             assert any(beyond), (name, j)  # binding in one direction at least
             if name != "odd":  # symmetric vehicles: in both
                 assert all(beyond), (name, j)
+
+
+def test_tilted_rotors_fly_with_a_recorded_warning_and_flat_ones_without(own_vehicles):
+    """No bundled vehicle has tilted rotors; a user's file with them flies (MuJoCo applies the
+    sideways force) and its episode says the allocation leaves that force out."""
+    from quadmj.allocation import rotor_tilt
+    from quadmj.resources import bundled_scenarios
+    from quadmj.scenario import load_scenario
+    from quadmj.simulate import run
+
+    for name, path in resources.bundled_vehicles().items():
+        assert rotor_tilt(Plant(load_model(vehicle=path)).vehicle) == 0.0, name
+    odd = Plant(load_model(vehicle=own_vehicles["odd"])).vehicle
+    # the odd file's sites: euler 0.05 about x (r1), 0.04 about y, and 0.02/0.03 (r4)
+    want = max(0.05, 0.04, math.acos(math.cos(0.02) * math.cos(0.03)))
+    assert rotor_tilt(odd) == pytest.approx(want, rel=1e-12)
+    hover = bundled_scenarios()["hover_yaw"]
+    for vehicle, warned in ((own_vehicles["odd"], True), (own_vehicles["xquad"], False)):
+        sc = load_scenario(hover, [f"plant.vehicle={vehicle}", "duration=0.05"])
+        warnings = run(sc, keep_episode=True).episode.meta.get("warnings", [])
+        assert any("tilted up to 2.86 deg" in w for w in warnings) is warned, warnings
