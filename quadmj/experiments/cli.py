@@ -240,9 +240,9 @@ def bench_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--controllers",
-        default=None,
+        default=",".join(CONTROLLERS),
         help=f"comma-separated columns (default: {','.join(CONTROLLERS)}; with --vehicles, "
-        "every *_tuned column a vehicle has a stored set for)",
+        "every column and every *_tuned column a vehicle has a stored set for)",
     )
     p.add_argument(
         "--vehicles",
@@ -281,10 +281,9 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
         if args.vehicles is None
         else [v.strip() for arg in args.vehicles for v in arg.split(",") if v.strip()]
     )
-    if args.controllers is not None:
-        columns: list[str] | None = [c.strip() for c in args.controllers.split(",") if c.strip()]
-    else:
-        columns = None if vehicles is not None else list(CONTROLLERS)
+    columns: list[str] | None = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    if vehicles is not None and args.controllers == parser.get_default("controllers"):
+        columns = None  # every column, with the *_tuned ones of each vehicle
     t0 = time.perf_counter()
     try:
         if args.jobs < 1:
