@@ -1,0 +1,38 @@
+name: crazyflie_wind_dryden
+description: >
+  Crazyflie 2.x hovering in a 5 m/s wind with Dryden turbulence (MIL-F-8785C, as a velocity: sigma
+  1, 1, 0.5 m/s, scale lengths 50, 50, 20 m), 10 s; the wind acts only through the vehicle's air
+  model. The mean wind alone pushes 35 mN through the rotor drag (13 % of the weight), which the
+  Crazyflie's soft derived position loop balances at a steady offset of about 0.3 m
+  (docs/results/air: its closed form). Over seeds 0..19: position error 353 mm at most (median;
+  p90 437 mm), 308 mm RMS (median), no saturation, tilt-estimate error 3.3e-6 rad at most; every
+  seed completes. Judged over seeds (the turbulence is seeded), see the thresholds.
+duration: 10.0
+plant:
+  vehicle: crazyflie
+initial:
+  position: [0.0, 0.0, 2.0]
+reference:
+  type: hover
+disturbances:
+  wind:
+    - {type: turbulence, sigma: [1.0, 1.0, 0.5], length_scale: [50.0, 50.0, 20.0], airspeed: 5.0,
+       mean_wind: [5.0, 0.0, 0.0]}
+controller:
+  name: hierarchical_blf
+# Judged over seeds 0..9 (the recording and the top-level metrics are seed 0's). Numbers from seeds
+# 0..19 of this file (2026-12-20, per seed in the table of
+#   python -m quadmj.run scenarios/crazyflie_wind_dryden.yaml --set statistics.seeds=20 --no-record):
+# each seed: 1.5 x the 75th percentile of the 20 seeds (all 20 meet it); statistics: about 1.5 x
+# their median / p90; success_rate: the Wilson 95 % lower bound of 20/20 (0.84), rounded down.
+thresholds:
+  position_error_max_m: 0.60            # p75 398 mm
+  position_error_rms_m: 0.50            # p75 333 mm
+  tilt_estimate_error_max_rad: 3.4e-6   # p75 2.2e-6, max 3.3e-6
+  rotor_saturation_fraction: 0.0
+statistics:
+  seeds: 10
+  success_rate: 0.8
+  thresholds:
+    position_error_max_m: {median: 0.53, p90: 0.66}       # 353, 437 mm
+    position_error_rms_m: {median: 0.46}                  # 308 mm
