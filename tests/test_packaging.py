@@ -151,7 +151,8 @@ def test_the_cli_runs_a_bundled_scenario_by_name_from_anywhere(tmp_path):
     bad = _cli("quadmj.run", "no_such_scenario", cwd=tmp_path)
     assert bad.returncode == 2
     lines = bad.stderr.strip().splitlines()
-    assert len(lines) == 1 and "bundled: circle, circle_brisk, figure8" in lines[0]
+    assert len(lines) == 1 and "(bundled: circle, circle_brisk, " in lines[0]
+    assert ", figure8, " in lines[0] and lines[0].endswith(", yaw_drift_120s)")
 
 
 def test_make_env_takes_a_bundled_name(tmp_path, monkeypatch):
