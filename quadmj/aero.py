@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from quadmj.types import Quat, Vec3
 
@@ -285,119 +286,205 @@ class AeroOverrides:
 WrenchFn = Callable[..., tuple[float, ...]]
 
 
-def wrench_function(p: AeroParams, rotor_positions: Sequence[Vec3]) -> WrenchFn:
-    """:func:`body_wrench` specialised to one vehicle, for the plant's per-step call.
+# --------------------------------------------------------------------------------------------
+# The per-step wrench, specialised to one vehicle (the plant's hot path)
+# --------------------------------------------------------------------------------------------
+#
+# The specialised function is generated as Python source from the vehicle's constants: its
+# hubs and coefficients become literals (``repr`` of a float reads back the same float) and
+# every product with a constant 0.0 is left out, with its sum. This is exact, not merely close:
+# for finite inputs such a product is +-0.0, and ``a +- (+-0.0)`` is ``a`` for any ``a`` other
+# than -0.0. The one case where a dropped zero could matter, a sum that is -0.0, cannot reach
+# a result: the six wrench sums start from the literal 0.0 (and a sum that starts from +0.0 is
+# never -0.0 in round-to-nearest), and every other sum whose sign of zero could change (the
+# local airspeeds u_i) only enters products that feed those sums. Every operation left keeps
+# the order and grouping of the general form (tests/test_aero.py holds the two equal with ``==``
+# on random states, zeros included), so a vehicle's results do not move by a bit.
 
-    The same arithmetic as :func:`body_wrench` (tested to agree to rounding), written for the
-    hot path: flat float arguments and result, the four rotors unrolled with their hubs bound as
-    constants, the terms whose coefficient is zero skipped, the ground effect inlined.
+
+def _prod(*factors: float | str) -> str | None:
+    """``a * b * ...`` (left to right), or None when a factor is the constant 0.0."""
+    if any(isinstance(f, float) and f == 0.0 for f in factors):
+        return None
+    return " * ".join(repr(f) if isinstance(f, float) else f for f in factors)
+
+
+def _chain(first: str | None, *terms: tuple[str, str | None]) -> str | None:
+    """``first +- t1 +- t2 ...`` (left to right) without the zero (None) parts; None if all are."""
+    out = first
+    for sign, t in terms:
+        if t is None:
+            continue
+        out = (t if sign == "+" else f"-({t})") if out is None else f"{out} {sign} {t}"
+    return out
+
+
+def _wrench_lines(p: AeroParams, rotor_positions: Sequence[Vec3]) -> list[str]:
+    """The statements computing ``fx, fy, fz, mx, my, mz`` (B), ``vax, vay, vaz`` and the
+    rotation entries ``R00 .. R22`` from the locals ``w, x, y, z, pz, vx, vy, vz, p_, q, r,
+    wx, wy, wz, s1..s4, t1..t4`` (see :func:`wrench_function`)."""
+    if len(rotor_positions) != 4:
+        raise ValueError("wrench_function is written for four rotors")
+    k_d, k_z, k_h, k_f = (float(c) for c in (p.rotor_drag, p.induced_inflow,
+                                             p.translational_lift, p.flapping))  # fmt: skip
+    cdx, cdy, cdz = (float(c) for c in p.frame_drag)
+    radius = float(p.rotor_radius)
+    lines = [
+        "ax, ay, az = vx - wx, vy - wy, vz - wz",
+        # R (body -> world) from the unit quaternion; v_a = R^T (v - w_air)
+        "R00 = 1.0 - 2.0 * (y * y + z * z)",
+        "R01 = 2.0 * (x * y - w * z)",
+        "R02 = 2.0 * (x * z + w * y)",
+        "R10 = 2.0 * (x * y + w * z)",
+        "R11 = 1.0 - 2.0 * (x * x + z * z)",
+        "R12 = 2.0 * (y * z - w * x)",
+        "R20 = 2.0 * (x * z - w * y)",
+        "R21 = 2.0 * (y * z + w * x)",
+        "R22 = 1.0 - 2.0 * (x * x + y * y)",
+        "vax = R00 * ax + R10 * ay + R20 * az",
+        "vay = R01 * ax + R11 * ay + R21 * az",
+        "vaz = R02 * ax + R12 * ay + R22 * az",
+    ]
+    sums: dict[str, list[str]] = {k: [] for k in ("fx", "fy", "fz", "mx", "my", "mz")}
+    need_xy = bool(k_d or k_h or k_f)
+    for i, hub in enumerate(rotor_positions, start=1):
+        rx, ry, rz = (float(c) for c in hub)
+        s, t = f"s{i}", f"t{i}"
+        lines.append(f"# rotor {i} at {(rx, ry, rz)}: u = v_a + Omega x r, H, lift, ground effect")
+        u: dict[str, str] = {}
+        for axis, expr in (
+            ("x", _chain("vax", ("+", _prod("q", rz)), ("-", _prod("r", ry)))),
+            ("y", _chain("vay", ("+", _prod("r", rx)), ("-", _prod("p_", rz)))),
+            ("z", _chain("vaz", ("+", _prod("p_", ry)), ("-", _prod("q", rx)))),
+        ):
+            assert expr is not None
+            if (axis != "z" and not need_xy) or (axis == "z" and not k_z):
+                continue
+            name = f"u{axis}{i}"
+            if expr == f"va{axis}":  # the hub's airspeed is the CoM's: no new name
+                u[axis] = expr
+            else:
+                lines.append(f"{name} = {expr}")
+                u[axis] = name
+        ux, uy, uz = u.get("x", ""), u.get("y", ""), u.get("z", "")
+        gx = _prod(f"-{s}", k_d, ux) if k_d else None
+        gy = _prod(f"-{s}", k_d, uy) if k_d else None
+        gz = _chain(
+            _prod(k_h, f"({ux} * {ux} + {uy} * {uy})") if k_h else None,
+            ("-", _prod(s, k_z, uz) if k_z else None),
+        )
+        for name, expr in ((f"gx{i}", gx), (f"gy{i}", gy)):
+            if expr is not None:
+                lines.append(f"{name} = {expr}")
+        gx = gx and f"gx{i}"
+        gy = gy and f"gy{i}"
+        if radius:  # Cheeseman & Bennett at the hub's height, capped (ground_effect_ratio)
+            h = _chain(
+                "pz", ("+", _prod("R20", rx)), ("+", _prod("R21", ry)), ("+", _prod("R22", rz))
+            )
+            z_min = GROUND_EFFECT_MIN_HEIGHT * radius
+            lines.append(f"h = {h}")
+            lines.append(f"a = {radius / 4.0!r} / (h if h > {z_min!r} else {z_min!r})")
+            ge = f"(1.0 / (1.0 - a * a) - 1.0) * {t}"
+            if gz is not None:
+                lines.append(f"gz{i} = {gz}")
+            lines.append(f"gz{i} = {ge}" if gz is None else f"gz{i} += {ge}")
+            gz = f"gz{i}"
+        elif gz is not None:
+            lines.append(f"gz{i} = {gz}")
+            gz = f"gz{i}"
+        for key, g in (("fx", gx), ("fy", gy), ("fz", gz)):
+            if g is not None:
+                sums[key].append(g)
+        # r_i x g_i plus the flapping moment, grouped as the general form groups them
+        moments = (
+            ("mx", _chain(gz and _prod(ry, gz), ("-", gy and _prod(rz, gy)),
+                          ("-", _prod(k_f, s, uy) if k_f else None))),
+            ("my", _chain(gx and _prod(rz, gx), ("-", gz and _prod(rx, gz)),
+                          ("+", _prod(k_f, s, ux) if k_f else None))),
+            ("mz", _chain(gy and _prod(rx, gy), ("-", gx and _prod(ry, gx)))),
+        )  # fmt: skip
+        for key, m in moments:
+            if m is not None:
+                sums[key].append(f"({m})")
+    for key, terms in sums.items():
+        lines.append(f"{key} = " + " + ".join(("0.0", *terms)))
+    if cdx or cdy or cdz:  # frame drag at the CoM
+        lines.append("n = sqrt(vax * vax + vay * vay + vaz * vaz)")
+        for key, c, v in (("fx", cdx, "vax"), ("fy", cdy, "vay"), ("fz", cdz, "vaz")):
+            if c:
+                lines.append(f"{key} -= n * {c!r} * {v}")
+    return lines
+
+
+_STATE_ARGS = "w, x, y, z, pz, vx, vy, vz, p_, q, r, wx, wy, wz, s1, s2, s3, s4, t1, t2, t3, t4"
+
+
+def _compile(source: str, name: str) -> Callable[..., Any]:
+    namespace: dict[str, Any] = {"sqrt": math.sqrt}
+    exec(compile(source, f"<quadmj.aero.{name}>", "exec"), namespace)  # our own generated source
+    return namespace[name]
+
+
+def wrench_function(p: AeroParams, rotor_positions: Sequence[Vec3]) -> WrenchFn:
+    """:func:`body_wrench` specialised to one vehicle (generated source, see above).
+
+    The same terms as :func:`body_wrench` (tested to agree to rounding), for the hot path:
+    flat float arguments and result, the four rotors unrolled with their hubs and coefficients
+    as constants, every product with a zero constant left out (exactly: see the comment above).
 
     Returns:
       ``f(w, x, y, z, pz, vx, vy, vz, p, q, r, wx, wy, wz, s1, s2, s3, s4, t1, t2, t3, t4)``
       (attitude quaternion, CoM height, velocity (W), body rates, wind (W), rotor speeds, vacuum
       thrusts) -> ``(fx, fy, fz, mx, my, mz, vax, vay, vaz)``: force and moment (B), airspeed (B).
     """
-    if len(rotor_positions) != 4:
-        raise ValueError("wrench_function is written for four rotors")
-    (r1x, r1y, r1z), (r2x, r2y, r2z), (r3x, r3y, r3z), (r4x, r4y, r4z) = (
-        tuple(float(c) for c in r) for r in rotor_positions
+    body = "\n".join("    " + line for line in _wrench_lines(p, rotor_positions))
+    return _compile(
+        f"def wrench({_STATE_ARGS}):\n{body}\n    return (fx, fy, fz, mx, my, mz, vax, vay, vaz)\n",
+        "wrench",
     )
-    k_d, k_z, k_h, k_f = p.rotor_drag, p.induced_inflow, p.translational_lift, p.flapping
-    cdx, cdy, cdz = p.frame_drag
-    frame = bool(cdx or cdy or cdz)
-    radius = p.rotor_radius
-    z_min = GROUND_EFFECT_MIN_HEIGHT * radius
-    a_ge = radius / 4.0
-    sqrt = math.sqrt
 
-    def f(
-        w: float, x: float, y: float, z: float, pz: float,
-        vx: float, vy: float, vz: float, p_: float, q: float, r: float,
-        wx: float, wy: float, wz: float,
-        s1: float, s2: float, s3: float, s4: float,
-        t1: float, t2: float, t3: float, t4: float,
-    ) -> tuple[float, ...]:  # fmt: skip
-        ax, ay, az = vx - wx, vy - wy, vz - wz
-        r20 = 2.0 * (x * z - w * y)
-        r21 = 2.0 * (y * z + w * x)
-        r22 = 1.0 - 2.0 * (x * x + y * y)
-        vax = (1.0 - 2.0 * (y * y + z * z)) * ax + 2.0 * (x * y + w * z) * ay + r20 * az
-        vay = 2.0 * (x * y - w * z) * ax + (1.0 - 2.0 * (x * x + z * z)) * ay + r21 * az
-        vaz = 2.0 * (x * z + w * y) * ax + 2.0 * (y * z - w * x) * ay + r22 * az
-        fx = fy = fz = mx = my = mz = 0.0
-        # rotor 1: u = v_a + Omega x r, H = -s diag(k_d, k_d, k_z) u, lift, ground effect
-        ux = vax + q * r1z - r * r1y
-        uy = vay + r * r1x - p_ * r1z
-        uz = vaz + p_ * r1y - q * r1x
-        gx = -s1 * k_d * ux
-        gy = -s1 * k_d * uy
-        gz = k_h * (ux * ux + uy * uy) - s1 * k_z * uz
-        if radius:
-            h = pz + r20 * r1x + r21 * r1y + r22 * r1z
-            a = a_ge / (h if h > z_min else z_min)
-            gz += (1.0 / (1.0 - a * a) - 1.0) * t1
-        fx += gx
-        fy += gy
-        fz += gz
-        mx += r1y * gz - r1z * gy - k_f * s1 * uy
-        my += r1z * gx - r1x * gz + k_f * s1 * ux
-        mz += r1x * gy - r1y * gx
-        # rotor 2: u = v_a + Omega x r, H = -s diag(k_d, k_d, k_z) u, lift, ground effect
-        ux = vax + q * r2z - r * r2y
-        uy = vay + r * r2x - p_ * r2z
-        uz = vaz + p_ * r2y - q * r2x
-        gx = -s2 * k_d * ux
-        gy = -s2 * k_d * uy
-        gz = k_h * (ux * ux + uy * uy) - s2 * k_z * uz
-        if radius:
-            h = pz + r20 * r2x + r21 * r2y + r22 * r2z
-            a = a_ge / (h if h > z_min else z_min)
-            gz += (1.0 / (1.0 - a * a) - 1.0) * t2
-        fx += gx
-        fy += gy
-        fz += gz
-        mx += r2y * gz - r2z * gy - k_f * s2 * uy
-        my += r2z * gx - r2x * gz + k_f * s2 * ux
-        mz += r2x * gy - r2y * gx
-        # rotor 3: u = v_a + Omega x r, H = -s diag(k_d, k_d, k_z) u, lift, ground effect
-        ux = vax + q * r3z - r * r3y
-        uy = vay + r * r3x - p_ * r3z
-        uz = vaz + p_ * r3y - q * r3x
-        gx = -s3 * k_d * ux
-        gy = -s3 * k_d * uy
-        gz = k_h * (ux * ux + uy * uy) - s3 * k_z * uz
-        if radius:
-            h = pz + r20 * r3x + r21 * r3y + r22 * r3z
-            a = a_ge / (h if h > z_min else z_min)
-            gz += (1.0 / (1.0 - a * a) - 1.0) * t3
-        fx += gx
-        fy += gy
-        fz += gz
-        mx += r3y * gz - r3z * gy - k_f * s3 * uy
-        my += r3z * gx - r3x * gz + k_f * s3 * ux
-        mz += r3x * gy - r3y * gx
-        # rotor 4: u = v_a + Omega x r, H = -s diag(k_d, k_d, k_z) u, lift, ground effect
-        ux = vax + q * r4z - r * r4y
-        uy = vay + r * r4x - p_ * r4z
-        uz = vaz + p_ * r4y - q * r4x
-        gx = -s4 * k_d * ux
-        gy = -s4 * k_d * uy
-        gz = k_h * (ux * ux + uy * uy) - s4 * k_z * uz
-        if radius:
-            h = pz + r20 * r4x + r21 * r4y + r22 * r4z
-            a = a_ge / (h if h > z_min else z_min)
-            gz += (1.0 / (1.0 - a * a) - 1.0) * t4
-        fx += gx
-        fy += gy
-        fz += gz
-        mx += r4y * gz - r4z * gy - k_f * s4 * uy
-        my += r4z * gx - r4x * gz + k_f * s4 * ux
-        mz += r4x * gy - r4y * gx
-        if frame:
-            n = sqrt(vax * vax + vay * vay + vaz * vaz)
-            fx -= n * cdx * vax
-            fy -= n * cdy * vay
-            fz -= n * cdz * vaz
-        return (fx, fy, fz, mx, my, mz, vax, vay, vaz)
 
-    return f
+def plant_function(
+    p: AeroParams,
+    rotor_positions: Sequence[Vec3],
+    qpos: Sequence[float],
+    velocity: Sequence[float],
+    omega: Sequence[float],
+    force_out: Any,
+    torque_out: Any,
+) -> WrenchFn:
+    """The plant's per-step air: :func:`wrench_function`'s arithmetic, reading the state and
+    writing the wrench itself (one call a step, no argument tuple in between).
+
+    Args:
+      p, rotor_positions: as :func:`wrench_function`.
+      qpos: the free joint's 7 positions (x, y, z, w, qx, qy, qz), read at each call.
+      velocity, omega: the CoM velocity (W) and body rates (B), read at each call.
+      force_out: receives ``R F_B`` (W) in items 0..2 (the free joint's linear qfrc_applied).
+      torque_out: receives ``tau + M_B`` (B) in items 0..2 (its angular qfrc_applied).
+
+    Returns:
+      ``g(wind, s1, s2, s3, s4, t1, t2, t3, t4, tx, ty, tz)`` (wind (W) as a 3-tuple, rotor
+      speeds, vacuum thrusts, the torque ``tau`` (B) already in ``torque_out``'s place, e.g. the
+      rotor gyroscopics) -> ``(vax, vay, vaz, wx, wy, wz, fx, fy, fz, mx, my, mz)``.
+    """
+    body = "\n".join("        " + line for line in _wrench_lines(p, rotor_positions))
+    source = f"""
+def make(qpos, vel, om, lin, ang):
+    def apply(wind, s1, s2, s3, s4, t1, t2, t3, t4, tx, ty, tz):
+        _, _, pz, w, x, y, z = qpos
+        vx, vy, vz = vel
+        p_, q, r = om
+        wx, wy, wz = wind
+{body}
+        lin[0] = R00 * fx + R01 * fy + R02 * fz
+        lin[1] = R10 * fx + R11 * fy + R12 * fz
+        lin[2] = R20 * fx + R21 * fy + R22 * fz
+        ang[0] = tx + mx
+        ang[1] = ty + my
+        ang[2] = tz + mz
+        return (vax, vay, vaz, wx, wy, wz, fx, fy, fz, mx, my, mz)
+    return apply
+"""
+    return _compile(source, "make")(qpos, velocity, omega, force_out, torque_out)

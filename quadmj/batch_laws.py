@@ -95,6 +95,8 @@ def sensor_signature(settings: Any, dt: float) -> tuple:
         if s is None or _is_ideal(s):  # no settings: ideal, as in quadmj.sensors
             sig.append(None)
             continue
+        if getattr(s, "vibration", None) is not None:
+            raise ValueError(f"{name}: vibration has no array form (the per-vehicle lockstep)")
         n = 1 if s.rate is None else steps_per(1.0 / s.rate, dt, name)
         sig.append((n, steps_per(s.latency, dt, name), s.bias_initial_std > 0))
     return tuple(sig)

@@ -796,8 +796,20 @@ class Plant:
         g3[1] = ty
         g3[2] = tz
         self.gyro_torque = (tx, ty, tz)
-        if self._wrench is not None:  # the air of this state and these rotor speeds
-            self._air_step(self.wind, w1, w2, w3, w4, f1, f2, f3, f4)
+        if self._apply is not None:  # the air of this state and these rotor speeds
+            self.air_row = self._apply(self.wind, w1, w2, w3, w4, f1, f2, f3, f4, tx, ty, tz)
+
+    def rotor_speeds(self) -> tuple[float, float, float, float]:
+        """The rotor speeds ``w_i = sqrt(max(f_i, 0) / k)`` [rad/s] of :attr:`forces` (the thrust
+        held over the coming step; before :meth:`set_controls`, over the step just taken)."""
+        ik = self._inv_k
+        f1, f2, f3, f4 = self.forces
+        return (
+            math.sqrt((0.0 if f1 < 0.0 else f1) * ik),
+            math.sqrt((0.0 if f2 < 0.0 else f2) * ik),
+            math.sqrt((0.0 if f3 < 0.0 else f3) * ik),
+            math.sqrt((0.0 if f4 < 0.0 else f4) * ik),
+        )
 
     def set_air(self, wind: Sequence[float]) -> None:
         """Applies the aerodynamic wrench (quadmj.aero) of the current state, held over the next
@@ -813,12 +825,13 @@ class Plant:
         :attr:`aero_torque`, :attr:`airspeed`).
         """
         self.wind = (float(wind[0]), float(wind[1]), float(wind[2]))
-        if self._wrench is None:
+        if self._apply is None:
             return
         ik = self._inv_k
         sqrt = math.sqrt
         f1, f2, f3, f4 = self.forces
-        self._air_step(
+        tx, ty, tz = self.gyro_torque
+        self.air_row = self._apply(
             self.wind,
             sqrt((0.0 if f1 < 0.0 else f1) * ik),
             sqrt((0.0 if f2 < 0.0 else f2) * ik),
@@ -828,52 +841,10 @@ class Plant:
             f2,
             f3,
             f4,
+            tx,
+            ty,
+            tz,
         )
-
-    def _air_step(
-        self,
-        wind: tuple[float, float, float],
-        w1: float,
-        w2: float,
-        w3: float,
-        w4: float,
-        f1: float,
-        f2: float,
-        f3: float,
-        f4: float,
-    ) -> None:
-        """set_air with the rotor speeds and thrusts known (set_controls has them)."""
-        q = self._qpos_mv
-        w, x, y, z = q[3], q[4], q[5], q[6]
-        om = self._omega_mv
-        vel = self._vel_mv
-        wx, wy, wz = wind
-        fx, fy, fz, mx, my, mz, vax, vay, vaz = self._wrench(  # type: ignore[misc]
-            w, x, y, z, q[2], vel[0], vel[1], vel[2], om[0], om[1], om[2], wx, wy, wz,
-            w1, w2, w3, w4, f1, f2, f3, f4,
-        )  # fmt: skip
-        lin = self._qfrc_lin_mv  # R F_B
-        lin[0] = (
-            (1.0 - 2.0 * (y * y + z * z)) * fx
-            + 2.0 * (x * y - w * z) * fy
-            + 2.0 * (x * z + w * y) * fz
-        )
-        lin[1] = (
-            2.0 * (x * y + w * z) * fx
-            + (1.0 - 2.0 * (x * x + z * z)) * fy
-            + 2.0 * (y * z - w * x) * fz
-        )
-        lin[2] = (
-            2.0 * (x * z - w * y) * fx
-            + 2.0 * (y * z + w * x) * fy
-            + (1.0 - 2.0 * (x * x + y * y)) * fz
-        )
-        g3 = self._qfrc_rot_mv
-        gx, gy, gz = self.gyro_torque
-        g3[0] = gx + mx
-        g3[1] = gy + my
-        g3[2] = gz + mz
-        self.air_row = (vax, vay, vaz, wx, wy, wz, fx, fy, fz, mx, my, mz)
 
     @property
     def air(self) -> aero.AeroParams | None:
@@ -884,7 +855,20 @@ class Plant:
     @air.setter
     def air(self, params: aero.AeroParams | None) -> None:
         self._air = params
-        self._wrench = None if params is None else aero.wrench_function(params, self._positions)
+        # the per-step wrench, reading the state and writing qfrc_applied itself (set_air)
+        self._apply = (
+            None
+            if params is None
+            else aero.plant_function(
+                params,
+                self._positions,
+                self._qpos_mv,
+                self._vel_mv,
+                self._omega_mv,
+                self._qfrc_lin_mv,
+                self._qfrc_rot_mv,
+            )
+        )
         self.air_row = ()
 
     @property

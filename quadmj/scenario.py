@@ -67,6 +67,7 @@ __all__ = [
     "SensorConfig",
     "SensorsConfig",
     "TerminationConfig",
+    "VibrationConfig",
     "error_source",
     "load_scenario",
     "load_scenario_dict",
@@ -165,6 +166,22 @@ class PlantConfig:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class VibrationConfig:
+    """The rotors' vibration as one IMU sensor sees it (``sensors.<accelerometer|gyro>.vibration``,
+    quadmj.sensors): each rotor adds a sinusoid at its speed (1P) and at twice it (2P) on each
+    axis, of the amplitudes below, with a random phase per rotor and axis. Units are the
+    sensor's (m/s^2, rad/s).
+
+    Attributes:
+      amplitude: per rotor, the 1P amplitude on body x, y, z (a number: the same on each axis).
+      harmonic2: per rotor, the 2P amplitude on body x, y, z.
+    """
+
+    amplitude: Vec3 = (0.0, 0.0, 0.0)
+    harmonic2: Vec3 = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class SensorConfig:
     """One sensor's error model. Units are the sensor's own (m, m/s^2, rad/s, rad).
 
@@ -174,6 +191,7 @@ class SensorConfig:
       bias_initial_std: standard deviation of the initial bias.
       rate: sample rate [Hz] with zero-order hold between samples; None = every physics step.
       latency: measurement delay [s], an integer multiple of the timestep.
+      vibration: the rotors' vibration (accelerometer and gyro only), None: none.
       sample_substeps: derived: physics steps per sample (1 when ``rate`` is None).
       latency_steps: derived: ``latency`` in physics steps.
     """
@@ -183,6 +201,7 @@ class SensorConfig:
     bias_initial_std: float = 0.0
     rate: float | None = None
     latency: float = 0.0
+    vibration: VibrationConfig | None = None
     sample_substeps: int = field(default=1, metadata=_DERIVED)
     latency_steps: int = field(default=0, metadata=_DERIVED)
 
@@ -331,6 +350,9 @@ class Scenario:
                 out[f.name] = _thaw(value)
         if not self.termination.touchdown:  # as before the key existed
             del out["termination"]["touchdown"]
+        for sensor in out["sensors"].values():
+            if sensor["vibration"] is None:  # as before the key existed
+                del sensor["vibration"]
         air = self.plant.aerodynamics
         if air is None:  # as before the key existed (every earlier result's scenario)
             del out["plant"]["aerodynamics"]
@@ -950,9 +972,36 @@ def _sensor(section: dict[str, Any], prefix: str, dt: float) -> SensorConfig:
         bias_initial_std=std("bias_initial_std"),
         rate=rate,
         latency=latency,
+        vibration=_vibration(section.get("vibration"), f"{prefix}.vibration"),
         sample_substeps=sample_substeps,
         latency_steps=latency_steps,
     )
+
+
+def _vibration(raw: Any, key: str) -> VibrationConfig | None:
+    """``sensors.<name>.vibration``: null (none) or a mapping of amplitudes, each a number
+    (every axis) or 3 numbers, >= 0; for the accelerometer and the gyro only."""
+    if raw is None:
+        return None
+    if key.startswith("sensors.position."):
+        raise ConfigError(
+            key,
+            "vibration is a term of the accelerometer and the gyro (the rotors shake the IMU), "
+            "not of the position sensor",
+        )
+    section = _mapping(raw, key)
+    _check_keys(section, key, _schema_keys(VibrationConfig))
+    values: dict[str, Vec3] = {}
+    for name in _schema_keys(VibrationConfig):
+        value = section.get(name)
+        if value is None:
+            continue
+        if isinstance(value, list | tuple):
+            values[name] = _vec3(value, f"{key}.{name}", lo=0.0)
+        else:
+            a = _number(value, f"{key}.{name}", lo=0.0)
+            values[name] = (a, a, a)
+    return VibrationConfig(**values)
 
 
 def _estimator(section: dict[str, Any]) -> EstimatorSettings:

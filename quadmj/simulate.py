@@ -202,17 +202,23 @@ class Setup:
 def episode_streams(scenario: Scenario, plant: Plant) -> tuple[Any, Any, SensorLayer]:
     """Fresh (trajectory, disturbances, sensor layer) for one episode of a scenario.
 
-    One seed, independent streams: the sensors and the disturbances draw from two generators
-    spawned from ``scenario.seed``, so adding a disturbance does not change the sensor noise.
-    The trajectory is stateful (the ``heading`` yaw law), so each episode needs its own.
+    One seed, independent streams: the sensor noise, the disturbances and the sensors' rotor
+    vibration draw from three generators spawned from ``scenario.seed`` (children 0, 1, 2), so
+    adding a disturbance or vibration changes no other draw. The trajectory is stateful (the
+    ``heading`` yaw law), so each episode needs its own.
     """
-    sensor_seed, disturbance_seed = np.random.SeedSequence(scenario.seed).spawn(2)
+    sensor_seed, disturbance_seed, vibration_seed = np.random.SeedSequence(scenario.seed).spawn(3)
     trajectory = build_trajectory(dict(scenario.reference), scenario.reference_origin)
     disturbances = build_disturbances(
         dict(scenario.disturbances), scenario.timestep, np.random.default_rng(disturbance_seed)
     )
     sensors = SensorLayer(
-        plant.layout, scenario.sensors, scenario.timestep, np.random.default_rng(sensor_seed)
+        plant.layout,
+        scenario.sensors,
+        scenario.timestep,
+        np.random.default_rng(sensor_seed),
+        rotor_speeds=plant.rotor_speeds,
+        vibration_rng=np.random.default_rng(vibration_seed),
     )
     return trajectory, disturbances, sensors
 

@@ -15,7 +15,14 @@ from scipy.optimize import fsolve
 
 from quadmj import aero
 from quadmj.errors import ConfigError
-from quadmj.plant import Plant, aero_params, compile_spec, load_model, load_spec
+from quadmj.plant import (
+    Plant,
+    aero_params,
+    compile_spec,
+    load_model,
+    load_spec,
+    vehicle_params,
+)
 from quadmj.resources import bundled_vehicles
 
 HB = ref.read_vehicle("hummingbird")
@@ -458,3 +465,69 @@ def test_touching_down_is_the_end_with_termination_touchdown(touchdown):
     assert res.metrics["simulated_time_s"] < 3.0
     assert ("touchdown" in sc.to_dict()["termination"]) is touchdown
     assert _scenario(sc.to_dict()) == sc
+
+
+def _general_form(p, hubs, w, x, y, z, pz, vx, vy, vz, p_, q, r, wx, wy, wz, *rotors):
+    """The per-step wrench in its general form, every product computed (zeros included): the
+    arithmetic, order and grouping the generated, zero-skipping wrench must reproduce exactly."""
+    k_d, k_z, k_h, k_f = p.rotor_drag, p.induced_inflow, p.translational_lift, p.flapping
+    ax, ay, az = vx - wx, vy - wy, vz - wz
+    r20, r21, r22 = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+    vax = (1.0 - 2.0 * (y * y + z * z)) * ax + 2.0 * (x * y + w * z) * ay + r20 * az
+    vay = 2.0 * (x * y - w * z) * ax + (1.0 - 2.0 * (x * x + z * z)) * ay + r21 * az
+    vaz = 2.0 * (x * z + w * y) * ax + 2.0 * (y * z - w * x) * ay + r22 * az
+    fx = fy = fz = mx = my = mz = 0.0
+    for (rx, ry, rz), s, t in zip(hubs, rotors[:4], rotors[4:], strict=True):
+        ux, uy, uz = vax + q * rz - r * ry, vay + r * rx - p_ * rz, vaz + p_ * ry - q * rx
+        gx, gy = -s * k_d * ux, -s * k_d * uy
+        gz = k_h * (ux * ux + uy * uy) - s * k_z * uz
+        if p.rotor_radius:
+            h = pz + r20 * rx + r21 * ry + r22 * rz
+            zm = aero.GROUND_EFFECT_MIN_HEIGHT * p.rotor_radius
+            a = p.rotor_radius / 4.0 / (h if h > zm else zm)
+            gz += (1.0 / (1.0 - a * a) - 1.0) * t
+        fx += gx
+        fy += gy
+        fz += gz
+        mx += ry * gz - rz * gy - k_f * s * uy
+        my += rz * gx - rx * gz + k_f * s * ux
+        mz += rx * gy - ry * gx
+    cdx, cdy, cdz = p.frame_drag
+    n = math.sqrt(vax * vax + vay * vay + vaz * vaz)
+    fx -= n * cdx * vax
+    fy -= n * cdy * vay
+    fz -= n * cdz * vaz
+    return (fx, fy, fz, mx, my, mz, vax, vay, vaz)
+
+
+def test_the_generated_wrench_skips_zeros_exactly():
+    """Leaving out the products with a zero constant (hub coordinates, coefficients) changes
+    no bit: random vehicles with zeros, random states with exact zeros, compared as bytes."""
+    import struct
+
+    rng = np.random.default_rng(11)
+
+    def some(lo, hi):
+        return float(rng.choice([0.0, rng.uniform(lo, hi)]))
+
+    vehicles = []  # every bundled vehicle with an air model, on its own hubs
+    for path in bundled_vehicles().values():
+        model = load_model(vehicle=path)
+        if aero_params(model) is not None:
+            vehicles.append((aero_params(model), vehicle_params(model).rotor_positions))
+    for _ in range(60):
+        p = aero.AeroParams(
+            *(some(1e-6, 1e-3) for _ in range(4)), tuple(some(1e-3, 1e-2) for _ in range(3)),
+            float(rng.choice([0.0, 0.1])),
+        )  # fmt: skip
+        vehicles.append((p, [tuple(some(-0.2, 0.2) for _ in range(3)) for _ in range(4)]))
+    assert len(vehicles) > 60
+    for p, hubs in vehicles:
+        fast = aero.wrench_function(p, hubs)
+        for _ in range(30):
+            q = rng.normal(size=4)
+            state = [*(q / np.linalg.norm(q)).tolist(), float(rng.uniform(-0.1, 0.6))]
+            state += [some(-3.0, 3.0) for _ in range(9)]
+            state += [*rng.uniform(0, 800, 4).tolist(), *rng.uniform(0, 3, 4).tolist()]
+            want, got = _general_form(p, hubs, *state), fast(*state)
+            assert struct.pack("9d", *got) == struct.pack("9d", *want)
