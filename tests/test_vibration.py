@@ -286,3 +286,23 @@ def test_vibration_round_trips_and_is_absent_from_old_scenarios():
     assert "vibration" not in d["sensors"]["accelerometer"]
     assert load_scenario_dict(d, "x", HOVER.parent) == sc
     assert all("vibration" not in s for s in load_scenario(HOVER).to_dict()["sensors"].values())
+
+
+def test_batched_runs_with_vibration_equal_single_runs():
+    """quadmj.batch: vibration has no array form, so those runs take the per-vehicle lockstep,
+    and each equals its single run bit for bit (the paper's vehicle and the Hummingbird)."""
+    from quadmj.batch import run_batch
+
+    vib = "sensors.accelerometer.vibration={amplitude: 2.0, harmonic2: 1.0}"
+    common = ["duration=0.3", "statistics=null"]
+    scs = [
+        load_scenario(REPO / "scenarios" / "hummingbird_vibration.yaml", [*common, "seed=1"]),
+        *(
+            load_scenario(REPO / "scenarios" / "imu_mems.yaml", [*common, f"seed={s}", vib])
+            for s in (0, 1, 2)
+        ),
+    ]
+    single = [run(s, progress=False) for s in scs]
+    for a, b in zip(single, run_batch(scs, batch=4, keep_episode=True, array_min=2), strict=True):
+        for key, value in a.episode.series.items():
+            assert np.array_equal(value, b.episode.series[key]), key
