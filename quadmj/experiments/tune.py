@@ -110,7 +110,11 @@ class Param:
       gain: the controller gain it sets; index: the component, or None.
       low, high, log: a continuous range (log: sampled uniformly in log space).
       choices: the values of a choice (then low/high are None).
-      default: the value of trial 0 (the controller's default, as the scenarios resolve it).
+      default: the value of trial 0 (the controller's default, as the scenarios resolve it;
+        1.0 for a relative range).
+      relative: the range is a factor on the default (``relative: true``): the trial's gain is
+        the factor times the default, component by component (a vector keeps its shape), so
+        one search describes every vehicle, whatever its derived defaults.
     """
 
     name: str
@@ -121,6 +125,15 @@ class Param:
     high: float | None = None
     log: bool = False
     choices: tuple[Any, ...] | None = None
+    relative: bool = False
+
+    def value(self, sampled: Any, base: Any) -> Any:
+        """The gain (or component) a sampled value sets; ``base`` is the default it replaces."""
+        if not self.relative:
+            return sampled
+        if isinstance(base, tuple):
+            return [sampled * b for b in base]
+        return sampled * base
 
     @property
     def default_outside(self) -> bool:
@@ -189,6 +202,9 @@ class TuneSpec:
     seed: int = 0
     scenario_names: tuple[str, ...] = ()
     durations: Mapping[str, float] = field(default_factory=dict)
+    default_gains: Mapping[str, Any] | None = None
+    """The controller's defaults on the tune's vehicle (its derived gains; None: the class's own
+    defaults, the paper's vehicle): what ``best.yaml`` is written against."""
 
     @property
     def multi(self) -> bool:
@@ -286,13 +302,16 @@ def _param(name: Any, spec: Any, cls: type[Controller], base_gains: Mapping[str,
             f"unknown gain of controller {cls.name!r}; its gains: {', '.join(sorted(cls.GAINS))}",
         )
     base = base_gains[gain]
+    relative = isinstance(spec, Mapping) and spec.get("relative", False) is True
+    if isinstance(spec, Mapping) and not isinstance(spec.get("relative", False), bool):
+        raise ConfigError(f"{where}.relative", f"expected true or false, got {spec['relative']!r}")
     if index is not None:
         if not isinstance(base, tuple):
             raise ConfigError(where, f"{gain} is not a vector gain: search it as {gain}")
         if index >= len(base):
             raise ConfigError(where, f"{gain} has {len(base)} components, so [{index}] is out")
         default = base[index]
-    elif isinstance(base, tuple):
+    elif isinstance(base, tuple) and not relative:
         if len(set(base)) != 1:
             comps = ", ".join(f"{gain}[{i}]" for i in range(len(base)))
             raise ConfigError(
@@ -303,15 +322,22 @@ def _param(name: Any, spec: Any, cls: type[Controller], base_gains: Mapping[str,
         default = base[0]
     else:
         default = base
+    scaled = default  # the default of what the range multiplies (relative), for checks
+
+    def gain_value(v: Any) -> Any:
+        if not relative:
+            return v
+        b = base if index is None else base[index]
+        return [v * c for c in b] if isinstance(b, tuple) else v * b
 
     def check_value(v: Any, key: str) -> None:
         """The value must be a gain the controller accepts (bad input now, not a refusal per
         run later)."""
         if index is None:
-            trial: Any = v
+            trial: Any = gain_value(v)
         else:
             comps = list(base)
-            comps[index] = v
+            comps[index] = gain_value(v)
             trial = comps
         try:
             cls.validate_gains({**_plain(base_gains), gain: trial})
@@ -340,8 +366,10 @@ def _param(name: Any, spec: Any, cls: type[Controller], base_gains: Mapping[str,
             where, f"expected {{low: L, high: H[, log: true]}} or a list of choices, got {spec!r}"
         )
     for k in spec:
-        if k not in ("low", "high", "log"):
-            raise ConfigError(f"{where}.{k}", "unknown key; a range has low, high and log")
+        if k not in ("low", "high", "log", "relative"):
+            raise ConfigError(
+                f"{where}.{k}", "unknown key; a range has low, high, log and relative"
+            )
     for k in ("low", "high"):
         if k not in spec:
             raise ConfigError(f"{where}.{k}", "required key missing")
@@ -349,7 +377,14 @@ def _param(name: Any, spec: Any, cls: type[Controller], base_gains: Mapping[str,
     log = spec.get("log", False)
     if not isinstance(log, bool):
         raise ConfigError(f"{where}.log", f"expected true or false, got {log!r}")
-    if isinstance(default, bool | str) or default is None:
+    if (
+        isinstance(scaled, bool | str)
+        or scaled is None
+        or (
+            isinstance(scaled, tuple)
+            and any(isinstance(c, bool | str) or c is None for c in scaled)
+        )
+    ):
         raise ConfigError(where, f"{gain} is {default!r}, not a number: give a list of choices")
     if low == high:
         raise ConfigError(where, f"empty range: low = high = {low:g}")
@@ -359,13 +394,15 @@ def _param(name: Any, spec: Any, cls: type[Controller], base_gains: Mapping[str,
         raise ConfigError(f"{where}.low", f"a log range must lie above zero, got low = {low:g}")
     check_value(low, f"{where}.low")
     check_value(high, f"{where}.high")
+    if relative:
+        default = 1.0  # trial 0: the factor 1, the defaults themselves
     if log and default <= 0:
         raise ConfigError(
             where, f"the default {default:g} cannot be trial 0 of a log range (it is not > 0)"
         )
     # a default outside the range is still trial 0 (Optuna takes an enqueued value outside its
     # distribution); the sampler proposes only inside; the report says so
-    return Param(name, gain, index, float(default), low, high, log)
+    return Param(name, gain, index, float(default), low, high, log, relative=relative)
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -463,6 +500,11 @@ def tune_from_dict(doc: Any, source: Path) -> TuneSpec:
             )
     assert resolved_ctl is not None and resolved_gains is not None
     cls = registry.get(resolved_ctl)
+    default_gains: Mapping[str, Any] | None = None
+    if vehicle is not None and controller is not None and base[: len(base) - len(overrides)]:
+        # the vehicle's derived defaults, without the file's set: best.yaml is relative to them
+        plain = _load(read_scenario(scenarios[0]), base[: len(base) - len(overrides)])
+        default_gains = dict(plain.controller.gains)
 
     search = doc.get("search")
     if not isinstance(search, Mapping) or not search:
@@ -540,6 +582,7 @@ def tune_from_dict(doc: Any, source: Path) -> TuneSpec:
         seed=seed,
         scenario_names=tuple(names),
         durations=durations,
+        default_gains=default_gains,
     )
 
 
@@ -572,11 +615,12 @@ def trial_gains(spec: TuneSpec, params: Mapping[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for p in spec.params:
         v = params[p.name]
+        base = spec.base_gains[p.gain]
         if p.index is None:
-            out[p.gain] = v
+            out[p.gain] = p.value(v, base)
         else:
-            vec = out.setdefault(p.gain, list(spec.base_gains[p.gain]))
-            vec[p.index] = v
+            vec = out.setdefault(p.gain, list(base))
+            vec[p.index] = p.value(v, base[p.index])
     return out
 
 
@@ -596,7 +640,8 @@ def gains_mapping(spec: TuneSpec, params: Mapping[str, Any]) -> dict[str, Any]:
     cls = registry.get(spec.controller)
     given = {**_plain(spec.base_gains), **trial_gains(spec, params)}
     resolved = cls.validate_gains(given)  # a broadcast value as the vector it resolves to
-    defaults = cls.validate_gains({})
+    # the defaults on the tune's vehicle (derived per vehicle), else the controller's own
+    defaults = cls.validate_gains(_plain(spec.default_gains or {}))
     return {k: given[k] for k in given if resolved[k] != defaults[k]}
 
 
