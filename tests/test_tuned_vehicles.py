@@ -252,3 +252,19 @@ def test_stored_command_reproduces_its_trial_zero_row():
     ev = evaluate(spec, runs, records)
     metric = spec.objectives[0].metric
     assert ev.per_scenario[name][metric] == float(row[f"{name}.{metric}"])
+
+
+def test_vehicle_tuning_table_is_made_from_the_stored_summaries():
+    """docs/results/tuning/vehicles.md is what docs/make_vehicle_tuning.py writes from the
+    stored summaries (no number typed by hand), with a row per stored set."""
+    import importlib.util
+
+    script = REPO / "docs" / "make_vehicle_tuning.py"
+    spec = importlib.util.spec_from_file_location("make_vehicle_tuning", script)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    text = mod.table()
+    assert (REPO / "docs" / "results" / "tuning" / "vehicles.md").read_text() == text
+    for vehicle, controller in _stored():
+        assert f"| {vehicle} | `{controller}` |" in text
