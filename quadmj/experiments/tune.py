@@ -129,11 +129,7 @@ class Param:
 
     def value(self, sampled: Any, base: Any) -> Any:
         """The gain (or component) a sampled value sets; ``base`` is the default it replaces."""
-        if not self.relative:
-            return sampled
-        if isinstance(base, tuple):
-            return [sampled * b for b in base]
-        return sampled * base
+        return _times(sampled, base) if self.relative else sampled
 
     @property
     def default_outside(self) -> bool:
@@ -290,6 +286,11 @@ def _objective(raw: Any, where: str) -> Objective:
     return Objective(metric, aggregate, direction, penalty, alpha)
 
 
+def _times(factor: float, base: Any) -> Any:
+    """A relative range's gain: the factor times the default (each component of a vector)."""
+    return [factor * b for b in base] if isinstance(base, tuple) else factor * base
+
+
 def _param(name: Any, spec: Any, cls: type[Controller], base_gains: Mapping[str, Any]) -> Param:
     where = f"search.{name}"
     m = _PARAM.fullmatch(name) if isinstance(name, str) else None
@@ -322,13 +323,10 @@ def _param(name: Any, spec: Any, cls: type[Controller], base_gains: Mapping[str,
         default = base[0]
     else:
         default = base
-    scaled = default  # the default of what the range multiplies (relative), for checks
+    scaled = default  # what a relative range multiplies (a whole vector: every component)
 
     def gain_value(v: Any) -> Any:
-        if not relative:
-            return v
-        b = base if index is None else base[index]
-        return [v * c for c in b] if isinstance(b, tuple) else v * b
+        return _times(v, base if index is None else base[index]) if relative else v
 
     def check_value(v: Any, key: str) -> None:
         """The value must be a gain the controller accepts (bad input now, not a refusal per
