@@ -38,6 +38,8 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any, Literal
 
+import numpy as np
+
 from quadmj.errors import ConfigError
 from quadmj.outputs import RunInterrupted
 from quadmj.plant import mujoco_warnings
@@ -350,7 +352,6 @@ def _array_lockstep(
     termination as array code over the batch; the physics and the command write
     (``Plant.set_controls``, ``Plant.step``) and the disturbances per vehicle. Every vehicle's
     rows, order of operations and random draws are those of ``simulate._loop``."""
-    import numpy as np
 
     from quadmj.batch_laws import ArrayEstimator, ArrayHierarchicalBLF, ArraySensors
 
@@ -384,9 +385,6 @@ def _array_lockstep(
     rows3 = np.empty((B, chunk, width))
     for b, v in enumerate(vehicles):
         v.out.rows = rows3[b]
-    qpos = [v.qpos for v in vehicles]
-    qvel = [v.qvel for v in vehicles]
-    sdata = [v.sensordata for v in vehicles]
     fly2 = np.array([v.fly2 for v in vehicles])
     ground = np.array([-math.inf if v.ground is None else v.ground for v in vehicles])
     has_ground = np.array([v.ground is not None for v in vehicles])
@@ -397,106 +395,95 @@ def _array_lockstep(
     F = np.zeros((B, 3))
     T = np.zeros((B, 3))
     cmd = np.zeros((B, 4))
-    cmd_l: list[list[float]] = cmd.tolist()
     tick_q = np.zeros((B, 4))
     tick_b = np.zeros((B, 3))
     sig = np.zeros((B, n_sig))
-    Q = np.concatenate(qpos).reshape(B, 7)
-    plants = [v.plant for v in vehicles]
-    zero4, zero3 = (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-    forces_l: list[tuple] = [zero4] * B  # Plant.forces / gyro_torque of the step, per vehicle
-    gyro_l: list[tuple] = [zero3] * B
+    # the physics: one PlantBatch per MjData layout (one native call each per step)
+    phys = _Physics([v.plant for v in vehicles])
+    forces = np.zeros((B, 4))  # Plant.forces / gyro_torque of the step, per vehicle
+    gyro = np.zeros((B, 3))
+    Q = phys.qpos()
+    # controller tick times since the last flush, the same for every vehicle still active
+    ticks: list[int] = []
     warned_any = np.zeros(B, dtype=bool)
     perf = time.perf_counter_ns
     start = 0
     t_wall = perf()
+
+    def stop(b: int, i: int, why: Termination) -> None:
+        v = vehicles[b]
+        v.reason = why
+        v.i_done = i
+        v.start = start
+        v.out.ticks_ns.extend(ticks)
+        v.flush_to(i)
+        phys.sync(b, forces[b], gyro[b])
+        active[b] = False
+
     with mujoco_warnings() as warned, np.errstate(all="ignore"):
         for i in range(n_steps):
             t = i * dt
-            Vl = np.concatenate(qvel).reshape(B, -1)
-            SD = np.concatenate(sdata).reshape(B, -1)
+            Vl = phys.qvel()
+            P, A, G = phys.sensors(i == 0, (pa, pn), (aa, an), (ga, gn))
             refs = [w.sample(t) for w in trajs] if i else [w.ref for w in trajs]
             RP = np.array([r[0] for r in refs])[inv_a]
             RV = np.array([r[1] for r in refs])[inv_a]
             RA = np.array([r[2] for r in refs])[inv_a]
             RY = np.array([r[4] for r in refs])[inv_a]
             RYR = np.array([r[5] for r in refs])[inv_a]
-            mp, mf, mw = sensors.measure(
-                i, SD[:, pa : pa + pn], SD[:, aa : aa + an], SD[:, ga : ga + gn]
-            )
+            mp, mf, mw = sensors.measure(i, P, A, G)
             if i % sub == 0:
                 tick_q = Q[:, 3:7]
                 t0 = perf()
                 est.update(t, mp, mf, mw)
                 cmd = ctrl.update(mp, RP, RA, RY, RYR, est.q, est.rate, active)
-                per = (perf() - t0) // max(int(active.sum()), 1)
+                ticks.append((perf() - t0) // max(int(active.sum()), 1))
                 sig = ctrl.signals[:, :n_sig]
                 tick_b = sensors.gyro_bias
-                cmd_l = cmd.tolist()
-                for b in np.flatnonzero(active).tolist():
-                    vehicles[b].out.ticks_ns.append(per)
             for b in disturbed:
                 if active[b]:
-                    v = vehicles[b]
-                    force, torque = v.dist.sample(t)
-                    v.plant.set_disturbance(force, torque)
+                    force, torque = vehicles[b].dist.sample(t)
+                    phys.set_disturbance(b, force, torque)
                     F[b] = force
                     T[b] = torque
             # a vehicle whose controller crossed the barrier records this row and stops
             stop_b = active & check_barrier & ctrl.crossed
             stepping = active & ~stop_b
-            # per vehicle: the command (Plant.set_controls: the rotor forces, the gyroscopic
-            # torque) and, unless it stops here, the physics
-            n_warned = len(warned)
-            for b in np.flatnonzero(active).tolist():
-                plant = plants[b]
-                plant.set_controls(cmd_l[b])
-                forces_l[b] = plant.forces
-                gyro_l[b] = plant.gyro_torque
-                if stepping[b]:
-                    plant.step()
-                    if len(warned) > n_warned:  # MuJoCo's warnings of this vehicle's step
-                        vehicles[b].warned.extend(warned[n_warned:])
-                        del warned[n_warned:]
-                        warned_any[b] = True
+            # the command (Plant.set_controls as array code), then the physics of every
+            # vehicle that does not stop here: one native call per layout
+            phys.set_controls(cmd, forces, gyro)
+            for b, msgs in phys.step(stepping, warned).items():
+                vehicles[b].warned.extend(msgs)
+                warned_any[b] = True
             j = i - start
             rows3[:, j, :ROW_WIDTH] = np.concatenate(
                 [Q, Vl, RP, RV, RA, RY[:, None], mp, mf, mw, est.q, est.b, est.innovation,
-                 tick_b, tick_q, cmd, np.array(forces_l), F, T, np.array(gyro_l)],
+                 tick_b, tick_q, cmd, forces, F, T, gyro],
                 axis=1,
             )  # fmt: skip
             if n_sig:
                 rows3[:, j, ROW_WIDTH:] = sig
             if stop_b.any():
                 for b in np.flatnonzero(stop_b).tolist():
-                    v = vehicles[b]
-                    v.reason = Termination.BARRIER_CROSSED
-                    v.i_done = i
-                    v.start = start
-                    v.flush_to(i)
-                active &= ~stop_b
-            Q = np.concatenate(qpos).reshape(B, 7)
+                    stop(b, i, Termination.BARRIER_CROSSED)
+            Q = phys.qpos()
             e = Q[:, 0:3] - RP
             e2 = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1] + e[:, 2] * e[:, 2]
             slow = ~((e2 <= fly2) & (e2 - e2 == 0.0))
             if any_ground:
-                ncon = np.array([v.d.ncon for v in vehicles])
-                slow |= has_ground & ((Q[:, 2] < ground) | (ncon > 0))
+                slow |= has_ground & ((Q[:, 2] < ground) | (phys.ncon() > 0))
             slow |= warned_any
             slow &= active
             if slow.any():
                 for b in np.flatnonzero(slow).tolist():
                     v = vehicles[b]
+                    phys.sync(b, forces[b], gyro[b])  # state_termination reads the contacts
                     why = state_termination(
                         v.plant, Q[b, :3].tolist(), RP[b].tolist(), v.fly2, v.ground,
                         bool(v.warned),
                     )  # fmt: skip
                     if why is not None:
-                        v.reason = why
-                        v.i_done = i
-                        v.start = start
-                        v.flush_to(i)
-                        active[b] = False
+                        stop(b, i, why)
             if not active.any():
                 break
             if i + 1 == n_steps or i + 1 - start == chunk:
@@ -504,9 +491,12 @@ def _array_lockstep(
                     v = vehicles[b]
                     v.i_done = i
                     v.start = start
+                    v.out.ticks_ns.extend(ticks)
                     v.flush_to(i)
                     if i + 1 == n_steps:
                         v.reason = Termination.COMPLETED
+                        phys.sync(b, forces[b], gyro[b])
+                ticks.clear()
                 start = i + 1
                 if interrupt is not None and (signum := interrupt()):
                     raise RunInterrupted(signum, start * dt)
@@ -514,6 +504,94 @@ def _array_lockstep(
     for v in vehicles:
         v.wall_ns = wall
     return failed
+
+
+class _Physics:
+    """The physics of an array group: its vehicles split by MjData layout
+    (:func:`quadmj.plant_batch.layout_key`), one :class:`~quadmj.plant_batch.PlantBatch` per
+    layout, gathered in the group's order (one layout, the usual case: plain views)."""
+
+    def __init__(self, plants: list) -> None:
+        from quadmj.plant_batch import PlantBatch, layout_key
+
+        keys: dict[Any, list[int]] = {}
+        for b, p in enumerate(plants):
+            keys.setdefault(layout_key(p), []).append(b)
+        self.parts = [
+            (np.array(idx), PlantBatch([plants[b] for b in idx])) for idx in keys.values()
+        ]
+        self.n = len(plants)
+        self.one = len(self.parts) == 1
+        self.where = {}  # vehicle -> (its part, its row)
+        for part, (idx, _) in enumerate(self.parts):
+            for row, b in enumerate(idx.tolist()):
+                self.where[b] = (part, row)
+
+    def _gather(self, get, width: int) -> np.ndarray:
+        if self.one:
+            return get(self.parts[0][1]).copy()
+        out = np.empty((self.n, width))
+        for idx, pb in self.parts:
+            out[idx] = get(pb)
+        return out
+
+    def qpos(self) -> np.ndarray:
+        return self._gather(lambda pb: pb.qpos, 7)
+
+    def qvel(self) -> np.ndarray:
+        return self._gather(lambda pb: pb.qvel, 6)
+
+    def ncon(self) -> np.ndarray:
+        if self.one:
+            return self.parts[0][1].ncon.copy()
+        out = np.empty(self.n, dtype=int)
+        for idx, pb in self.parts:
+            out[idx] = pb.ncon
+        return out
+
+    def sensors(self, first: bool, *blocks: tuple[int, int]) -> list[np.ndarray]:
+        """Sensor blocks (address, size) of every vehicle; ``first``: of the initial states."""
+        out = []
+        for a, n in blocks:
+            if first:
+                out.append(self._gather(lambda pb, a=a, n=n: pb.sensordata0[:, a : a + n], n))
+            else:
+                out.append(self._gather(lambda pb, a=a, n=n: pb.sensordata[:, a : a + n], n))
+        return out
+
+    def set_controls(self, cmd: np.ndarray, forces: np.ndarray, gyro: np.ndarray) -> None:
+        """Writes the commands; fills ``forces`` and ``gyro`` (the rows' columns)."""
+        if self.one:
+            f, g = self.parts[0][1].set_controls(cmd)
+            forces[...] = f
+            gyro[...] = g
+            return
+        for idx, pb in self.parts:
+            f, g = pb.set_controls(cmd[idx])
+            forces[idx] = f
+            gyro[idx] = g
+
+    def step(self, stepping: np.ndarray, warned: list[str]) -> dict[int, list[str]]:
+        out: dict[int, list[str]] = {}
+        for idx, pb in self.parts:
+            rows = stepping if self.one else stepping[idx]
+            if rows.all():
+                got = pb.step(None, warned)
+            elif rows.any():
+                got = pb.step(rows, warned)
+            else:
+                continue
+            for row, msgs in got.items():
+                out[int(idx[row])] = msgs
+        return out
+
+    def set_disturbance(self, b: int, force, torque) -> None:
+        part, row = self.where[b]
+        self.parts[part][1].set_disturbance(row, force, torque)
+
+    def sync(self, b: int, forces: np.ndarray, gyro: np.ndarray) -> None:
+        part, row = self.where[b]
+        self.parts[part][1].sync(row, forces, gyro)
 
 
 def _sig(v: _Vehicle, dt: float) -> tuple:

@@ -44,6 +44,8 @@ CASES = [
     ("step_x", ["controller.name=lee_estimated", "controller.gains={}"]),
     ("roll_0p3", ["termination.fly_away_m=0.01"]),
     ("roll_0p2", ["controller.gains.kb_phi=0.21", "controller.gains.k_phi=0.1"]),
+    ("noise_mocap", ["initial.angular_velocity=[2e10,0,0]"]),  # MuJoCo warns and resets
+    ("noise_mocap", ["initial.velocity=[0,0,-50]", "seed=6"]),  # into the ground
 ]
 
 
@@ -80,7 +82,9 @@ def cases():
 def test_the_cases_cover_what_they_claim(cases):
     _, singles = cases
     ends = {r.termination.value for r in singles}
-    assert {"completed", "fly_away", "barrier_crossed"} <= ends, ends
+    assert {"completed", "fly_away", "barrier_crossed", "non_finite", "ground_contact"} <= ends, (
+        ends
+    )
 
 
 def test_a_batch_reproduces_every_single_run_bit_for_bit(cases):
@@ -96,6 +100,122 @@ def test_a_run_does_not_depend_on_its_batch_or_position(cases):
     batched = run_batch([scenarios[k] for k in order], batch=4, keep_episode=True, array_min=1)
     for k, b in zip(order, batched, strict=True):
         _assert_same(singles[k], b)
+
+
+def test_the_array_groups_run_to_the_end_without_falling_back(cases, monkeypatch):
+    """An array group that meets what it cannot do reruns its vehicles alone (the single path,
+    below): here none may, or the bit-identity above would prove nothing about the arrays."""
+    import quadmj.simulate
+
+    def refused(*args, **kwargs):
+        raise AssertionError("an array group fell back to single runs")
+
+    scenarios, singles = cases
+    monkeypatch.setattr(quadmj.simulate, "run", refused)
+    batched = run_batch(scenarios, batch=len(scenarios), keep_episode=True, array_min=1)
+    for a, b in zip(singles, batched, strict=True):
+        _assert_same(a, b)
+
+
+def _tilted_vehicle(tmp_path: Path) -> Path:
+    """The paper's vehicle with rotor 1 and 4 tilted (the general gyroscopic branch)."""
+    import re
+
+    text = (REPO / "assets" / "quadrotor.xml").read_text()
+    for site, euler in (("r1", "0.05 0 0"), ("r4", "0.02 0.03 0")):
+        text, n = re.subn(rf'(<site name="{site}" pos="[^"]*")/>', rf'\1 euler="{euler}"/>', text)
+        assert n == 1
+    path = tmp_path / "tilted.xml"
+    path.write_text(text)
+    return path
+
+
+def test_the_array_rotor_law_is_plant_set_controls_bit_for_bit(tmp_path):
+    """quadmj.plant_batch.RotorArrays against Plant.set_controls on recorded runs: the
+    commands a saturating run recorded, plus commands beyond the limits, replayed through
+    plants of every branch (ideal motors and motor lag, flat and tilted rotors, another mass
+    and thrust factor); the forces and gyroscopic torques must be the scalar ones."""
+    from quadmj.plant_batch import RotorArrays
+    from quadmj.simulate import build
+
+    recorded = run(_load("roll_0p3", [], duration=0.4), progress=False, keep_episode=True)
+    cmds = recorded.episode["rotor/command"]
+    rng = np.random.default_rng(3)
+    wild = cmds[:200] * rng.choice([-1.0, 0.0, 1.0, 5.0], cmds[:200].shape)
+    cmds = np.concatenate([cmds, wild])
+    tilted = _tilted_vehicle(tmp_path)
+    variants = [
+        [],
+        ["plant.motor_time_constant=0.02"],
+        ["plant.mass_scale=1.2", "plant.thrust_factor_scale=0.9"],
+        [f"plant.vehicle={tilted}"],
+        [f"plant.vehicle={tilted}", "plant.motor_time_constant=0.03"],
+    ]
+    setups = [build(_load("roll_0p3", extra)) for extra in variants]
+    plants = [s.plant for s in setups]
+    for s in setups:
+        s.plant.reset(
+            s.scenario.initial.position, s.initial_quaternion, angular_velocity=(1, -2, 3)
+        )
+    groups: dict = {}
+    for p in plants:
+        groups.setdefault(RotorArrays.signature(p), []).append(p)
+    assert len(groups) == 4  # every branch
+    laws = [(RotorArrays(ps), ps) for ps in groups.values()]
+    for cmd in cmds:
+        for law, ps in laws:
+            va = ps[0].dof_adr
+            omega = np.array([p.data.qvel[va + 3 : va + 6] for p in ps])
+            act = np.array([p.data.act[:4] for p in ps]) if law.has_act else None
+            forces, tau = law.apply(np.tile(cmd, (len(ps), 1)), act, omega)
+            for k, p in enumerate(ps):
+                p.set_controls(cmd.tolist())
+                assert forces[k].tolist() == list(p.forces)
+                assert tau[k].tolist() == list(p.gyro_torque)
+                p.step()
+
+
+def test_the_batched_physics_is_plant_step_bit_for_bit():
+    """One mujoco.batch call per step (quadmj.plant_batch.PlantBatch) against Plant.step per
+    vehicle: qpos, qvel, act and sensordata after every step, the paper's vehicle (two
+    models, one of them with motor lag) and a hummingbird in air (its wrench applied by the
+    scalar plant, written into the batch's rows), under changing commands and disturbances."""
+    from quadmj.plant import mujoco_warnings
+    from quadmj.plant_batch import PlantBatch
+    from quadmj.simulate import build
+
+    def pair(name, extra):
+        a, b = (build(_load(name, extra)) for _ in range(2))
+        for s in (a, b):
+            s.plant.reset(s.scenario.initial.position, s.initial_quaternion, (0.1, 0, 0))
+        return a.plant, b.plant
+
+    rng = np.random.default_rng(11)
+    for name, extra in (
+        ("noise_mocap", []),
+        ("motor_lag", []),
+        ("hummingbird_circle_air", ["plant.integrator=Euler"]),
+        ("hummingbird_circle_air", []),
+    ):
+        ref, twin = pair(name, extra)
+        pb = PlantBatch([twin])
+        lo, hi = ref.model.actuator_ctrlrange[0]
+        with mujoco_warnings() as warned:
+            for i in range(800):
+                ref.wind = (0.5, -0.2, 0.1)
+                ref.set_controls(rng.uniform(lo, hi, 4).tolist())
+                if i % 50 == 0:
+                    ref.set_disturbance(rng.normal(size=3).tolist(), rng.normal(size=3).tolist())
+                d = ref.data
+                pb.ctrl[0] = d.ctrl[:4]
+                pb.batch.bind("qfrc_applied")[0] = d.qfrc_applied
+                pb.batch.bind("xfrc_applied")[0] = d.xfrc_applied
+                ref.step()
+                assert pb.step(None, warned) == {}
+                for field in ("qpos", "qvel", "act", "sensordata"):
+                    got = pb.batch.bind(field)[0]
+                    assert got.tolist() == getattr(d, field).tolist(), (name, i, field)
+        assert warned == []
 
 
 def test_the_array_laws_are_used_where_they_can(cases, monkeypatch):
