@@ -25,7 +25,8 @@ the machine hits both sides of a ratio alike; medians and the min-max spread are
    B = 1 is the single path, ``simulate.run``), each interleaved with the bare single-thread
    ``mj_step`` of the same model for as many steps: controlled vehicle-steps per second (the run
    loops alone, and end to end with building and scoring) and their ratio to the bare step; and
-   the memory per vehicle (peak RSS of a fresh process holding B runs, minus B = 1, over B - 1).
+   the memory per vehicle (peak RSS of a fresh process holding B runs of at most 1.2 s, minus
+   that of one run, over B - 1; the child's own VmHWM, see ``_peak_rss_kb``).
 
 Nothing asserts on timings. ``--quick`` is a smoke run (1 s runs, few repeats).
 
@@ -131,16 +132,35 @@ _MEMORY = """
 import resource, sys
 from quadmj.batch import run_batch
 from quadmj.scenario import load_scenario
-n = int(sys.argv[1])
-scs = [load_scenario(sys.argv[2], ["duration=0.3", f"seed={k}"]) for k in range(n)]
-run_batch(scs, batch=max(n, 2))
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+from quadmj.simulate import run
+n, path, duration = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+scs = [load_scenario(path, [f"duration={duration}", f"seed={k}"]) for k in range(n)]
+if n == 1:
+    run(scs[0], progress=False)
+else:
+    run_batch(scs, batch=n)
+try:  # this process's own peak (kB): VmHWM of its address space
+    with open("/proc/self/status") as f:
+        print(next(int(line.split()[1]) for line in f if line.startswith("VmHWM:")))
+except OSError:  # not Linux: ru_maxrss (which may include the parent's peak, see below)
+    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
 
+MEMORY_DURATION_S = 1.2
+"""Run length of the memory processes (capped): long enough for every row chunk to reach its
+full size (quadmj.batch: at least 1024 rows), short enough for B = 1024 to finish."""
 
-def _peak_rss_kb(scenario: Path, n: int) -> int:
+
+def _peak_rss_kb(scenario: Path, n: int, duration: float) -> int:
+    """Peak resident memory [kB] of a fresh process that runs n scenarios (batched if n > 1).
+
+    Read from the child's ``/proc/self/status`` (VmHWM), not from ``ru_maxrss``: Python starts
+    the child with vfork + exec, and Linux carries the parent's peak RSS over into the child's
+    ``ru_maxrss`` at exec, so after the large batches of measurement 5 every child reported the
+    parent's peak and the differences came out near 0 (the 0.00-0.04 MB of an earlier session).
+    """
     out = subprocess.run(
-        [sys.executable, "-c", _MEMORY, str(n), str(scenario)],
+        [sys.executable, "-c", _MEMORY, str(n), str(scenario), repr(duration)],
         check=True,
         capture_output=True,
         text=True,
@@ -194,11 +214,12 @@ def batched(scenario: Path, duration: float, sizes: list[int], repeats: int) -> 
             f"({rows[-1]['ratio_loops']:.2f}x); bare mj_step {bare_rate:8.0f}/s",
             flush=True,
         )
-    base = _peak_rss_kb(scenario, 1)
+    mem_s = min(duration, MEMORY_DURATION_S)
+    base = _peak_rss_kb(scenario, 1, mem_s)
     mem = {}
     for b in sizes:
         if b > 1:
-            mem[b] = (_peak_rss_kb(scenario, b) - base) * 1024 / (b - 1)
+            mem[b] = (_peak_rss_kb(scenario, b, mem_s) - base) * 1024 / (b - 1)
             print(f"B={b:5d}: {mem[b] / 1e6:.2f} MB per vehicle (peak RSS)", flush=True)
     return {
         "scenario": str(scenario),
@@ -206,6 +227,7 @@ def batched(scenario: Path, duration: float, sizes: list[int], repeats: int) -> 
         "repeats": repeats,
         "rows": rows,
         "bytes_per_vehicle": mem,
+        "memory_duration_s": mem_s,
         "target_ratio": 0.5,
         "load_average": os.getloadavg(),
     }

@@ -32,10 +32,12 @@ the other runs of its batch are unaffected.
 
 from __future__ import annotations
 
+import gc
 import math
 import struct
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any, Literal
 
 import numpy as np
@@ -68,9 +70,15 @@ ARRAY_MIN_GROUP = 32
 what they save and the vehicles run in the per-vehicle lockstep (docs/performance.md; both
 give the same numbers)."""
 
-ROW_BUDGET_BYTES = 32 << 20
-"""Row buffers of one batch together (a run's chunk is cut to fit, never below 256 rows): the
-chunk size changes when the sinks get the rows, never what they get."""
+ROW_BUDGET_BYTES = 256 << 20
+"""Row buffers of one batch together (a run's chunk is cut to fit, never below
+:data:`MIN_CHUNK_ROWS`): the chunk size changes when the sinks get the rows, never what they
+get."""
+
+MIN_CHUNK_ROWS = 1024
+"""Fewest rows per chunk in a batch: a chunk's sinks (series, online metrics) cost mostly per
+chunk, so shorter chunks cost more per row (measured per vehicle-step on one run: 32 us at 256
+rows, 15 us at 1024, under load; docs/performance.md). About 0.8 MB per vehicle."""
 
 
 def check_batch(value: Any, flag: str = "--batch") -> int:
@@ -256,6 +264,21 @@ class _Vehicle:
         self.start = i + 1
 
 
+@contextmanager
+def _no_cyclic_gc() -> Iterator[None]:
+    """Python's cyclic garbage collector paused over a lockstep (as ``timeit`` does): the loop
+    makes no reference cycles, its garbage goes by reference counting, and a collection would
+    walk every object of the batch's runs again and again (measured: 13-27 % of the loop at
+    B = 256, docs/performance.md). Restored on exit, as it was."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def _lockstep(
     vehicles: list[_Vehicle],
     dt: float,
@@ -270,7 +293,7 @@ def _lockstep(
             v.reason = Termination.COMPLETED
     perf = time.perf_counter_ns
     i = 0
-    with mujoco_warnings() as warned:
+    with mujoco_warnings() as warned, _no_cyclic_gc():
         while active:
             stepping: list[_Vehicle] = []
             for v in active:
@@ -420,7 +443,7 @@ def _array_lockstep(
         phys.sync(b, forces[b], gyro[b])
         active[b] = False
 
-    with mujoco_warnings() as warned, np.errstate(all="ignore"):
+    with mujoco_warnings() as warned, np.errstate(all="ignore"), _no_cyclic_gc():
         for i in range(n_steps):
             t = i * dt
             Vl = phys.qvel()
@@ -633,7 +656,8 @@ def _run_one_batch(
             first = _first_state(setup)
             rec = None if recordings is None else recordings[k]
             width = 8 * (ROW_WIDTH + sum(s for _, s in setup.controller.tick_signals()))
-            rows = min(chunk_rows, max(256, ROW_BUDGET_BYTES // (width * len(scenarios))))
+            fit = ROW_BUDGET_BYTES // (width * len(scenarios))
+            rows = min(chunk_rows, max(MIN_CHUNK_ROWS, fit))
             run_id = None if run_ids is None else run_ids[k]
             out = _Sinks(setup, rows, keep_episode, rec, every, (), run_id, None)
         except Exception as exc:
