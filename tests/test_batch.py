@@ -390,3 +390,19 @@ def test_an_array_group_that_meets_what_it_cannot_do_falls_back_to_single_runs(m
     assert calls[0] == 50
     for sc, b in zip(scenarios, batched, strict=True):
         _assert_same(run(sc, progress=False), b)
+
+
+def test_the_garbage_collector_is_as_it_was_after_a_batch():
+    """The lockstep pauses the cyclic GC; it is restored, on or off, also when a run raises."""
+    import gc
+
+    scenarios = [_load("noise_mocap", [f"seed={s}"], duration=0.05) for s in range(2)]
+    assert gc.isenabled()
+    run_batch(scenarios, batch=2, array_min=1)
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        run_batch(scenarios, batch=2)
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
