@@ -190,7 +190,9 @@ def batched(scenario: Path, duration: float, sizes: list[int], repeats: int) -> 
             return wall
 
         def bare_once(b: int = b) -> float:
-            return _bare_steps(scenario, duration, steps * min(b, 16)) * (b / min(b, 16))
+            # 16 runs' worth of bare steps, scaled to B (fewer, for B = 1, were too short a
+            # timing to mean anything on a loaded machine)
+            return _bare_steps(scenario, duration, steps * 16) * (b / 16)
 
         r = _interleave(batch_once, bare_once, repeats)
         vs = b * steps
@@ -206,12 +208,14 @@ def batched(scenario: Path, duration: float, sizes: list[int], repeats: int) -> 
                 "ratio_end_to_end": bare_rate and (vs / r["a_median_s"]) / bare_rate,
                 "ratio_loops": loop_rate / bare_rate,
                 "ratio_spread": [1 / r["ratio_max"], 1 / r["ratio_min"]],
+                "load_average": os.getloadavg(),
             }
         )
         print(
             f"B={b:5d}: {rows[-1]['end_to_end_per_s']:8.0f} vehicle-steps/s end to end "
             f"({rows[-1]['ratio_end_to_end']:.2f}x bare), loops {loop_rate:8.0f}/s "
-            f"({rows[-1]['ratio_loops']:.2f}x); bare mj_step {bare_rate:8.0f}/s",
+            f"({rows[-1]['ratio_loops']:.2f}x); bare mj_step {bare_rate:8.0f}/s; "
+            f"load average {rows[-1]['load_average'][0]:.1f}",
             flush=True,
         )
     mem_s = min(duration, MEMORY_DURATION_S)

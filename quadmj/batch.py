@@ -16,14 +16,16 @@ What is batched and what is looped per vehicle (docs/performance.md has the meas
   disturbance, the row; then the physics of every vehicle; then each vehicle's termination.
   A vehicle that stops drops out; the others go on. A full chunk of a vehicle's rows goes to
   its sinks as in the single path;
-* the **laws** (reference, sensors, estimator, controllers, disturbances) run in their scalar
-  form, looped per vehicle: that is the one source of truth of each law, and a user controller
-  needs no batched form. No law has an array form yet (see docs/performance.md: measured, a
-  batched loop over scalar laws gains nothing, and the array forms are the remaining work);
-* the **physics** is ``Plant.step`` per vehicle, serial. ``mujoco.rollout`` cannot be used as it
-  stands: after its ``mj_step`` the sensor data describe the state the step started from, and
-  the accelerometer the run needs is that of the new state with the command still held (a second
-  ``mj_forward`` per vehicle; see docs/performance.md for the measured options).
+* the **laws** run as array code over an array group where they have array forms
+  (:mod:`quadmj.batch_laws`: the reference once per distinct reference, sensors, estimator,
+  ``hierarchical_blf``; vehicles of one branch structure, at least :data:`ARRAY_MIN_GROUP`),
+  else in their scalar form, looped per vehicle (the per-vehicle lockstep: a user controller
+  needs no batched form);
+* the **physics** of an array group is one ``mujoco.batch.Batch`` call per step
+  (:class:`quadmj.plant_batch.PlantBatch`: ``step(stage=mjSTAGE_ACC)``, ``mj_step`` then the
+  sensors of the new state, bit for bit ``Plant.step``), the commands written through the
+  array twin of ``Plant.set_controls`` (:class:`quadmj.plant_batch.RotorArrays`); in the
+  per-vehicle lockstep it is ``Plant.set_controls`` and ``Plant.step`` per vehicle.
 
 A run that fails to build (bad input, an initial state outside the barrier) or raises in the
 loop (e.g. a controller bug) fails alone: with ``errors="return"`` its slot holds the exception,
@@ -372,9 +374,10 @@ def _array_lockstep(
 ) -> dict[int, BaseException]:
     """The lockstep of vehicles that share an :func:`_array_key`: the reference (once per
     distinct reference), the sensors, the estimator, the controller, the rows and the
-    termination as array code over the batch; the physics and the command write
-    (``Plant.set_controls``, ``Plant.step``) and the disturbances per vehicle. Every vehicle's
-    rows, order of operations and random draws are those of ``simulate._loop``."""
+    termination as array code over the batch; the command write and the physics as array code
+    and one native call per step (:class:`_Physics`); the disturbances per disturbed vehicle.
+    Every vehicle's rows, order of operations and random draws are those of
+    ``simulate._loop``."""
 
     from quadmj.batch_laws import ArrayEstimator, ArrayHierarchicalBLF, ArraySensors
 
