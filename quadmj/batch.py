@@ -16,14 +16,16 @@ What is batched and what is looped per vehicle (docs/performance.md has the meas
   disturbance, the row; then the physics of every vehicle; then each vehicle's termination.
   A vehicle that stops drops out; the others go on. A full chunk of a vehicle's rows goes to
   its sinks as in the single path;
-* the **laws** (reference, sensors, estimator, controllers, disturbances) run in their scalar
-  form, looped per vehicle: that is the one source of truth of each law, and a user controller
-  needs no batched form. No law has an array form yet (see docs/performance.md: measured, a
-  batched loop over scalar laws gains nothing, and the array forms are the remaining work);
-* the **physics** is ``Plant.step`` per vehicle, serial. ``mujoco.rollout`` cannot be used as it
-  stands: after its ``mj_step`` the sensor data describe the state the step started from, and
-  the accelerometer the run needs is that of the new state with the command still held (a second
-  ``mj_forward`` per vehicle; see docs/performance.md for the measured options).
+* the **laws** run as array code over an array group where they have array forms
+  (:mod:`quadmj.batch_laws`: the reference once per distinct reference, sensors, estimator,
+  ``hierarchical_blf``; vehicles of one branch structure, at least :data:`ARRAY_MIN_GROUP`),
+  else in their scalar form, looped per vehicle (the per-vehicle lockstep: a user controller
+  needs no batched form);
+* the **physics** of an array group is one ``mujoco.batch.Batch`` call per step
+  (:class:`quadmj.plant_batch.PlantBatch`: ``step(stage=mjSTAGE_ACC)``, ``mj_step`` then the
+  sensors of the new state, bit for bit ``Plant.step``), the commands written through the
+  array twin of ``Plant.set_controls`` (:class:`quadmj.plant_batch.RotorArrays`); in the
+  per-vehicle lockstep it is ``Plant.set_controls`` and ``Plant.step`` per vehicle.
 
 A run that fails to build (bad input, an initial state outside the barrier) or raises in the
 loop (e.g. a controller bug) fails alone: with ``errors="return"`` its slot holds the exception,
@@ -32,11 +34,15 @@ the other runs of its batch are unaffected.
 
 from __future__ import annotations
 
+import gc
 import math
 import struct
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any, Literal
+
+import numpy as np
 
 from quadmj.errors import ConfigError
 from quadmj.outputs import RunInterrupted
@@ -66,9 +72,15 @@ ARRAY_MIN_GROUP = 32
 what they save and the vehicles run in the per-vehicle lockstep (docs/performance.md; both
 give the same numbers)."""
 
-ROW_BUDGET_BYTES = 32 << 20
-"""Row buffers of one batch together (a run's chunk is cut to fit, never below 256 rows): the
-chunk size changes when the sinks get the rows, never what they get."""
+ROW_BUDGET_BYTES = 256 << 20
+"""Row buffers of one batch together (a run's chunk is cut to fit, never below
+:data:`MIN_CHUNK_ROWS`): the chunk size changes when the sinks get the rows, never what they
+get."""
+
+MIN_CHUNK_ROWS = 1024
+"""Fewest rows per chunk in a batch: a chunk's sinks (series, online metrics) cost mostly per
+chunk, so shorter chunks cost more per row (measured per vehicle-step on one run: 32 us at 256
+rows, 15 us at 1024, under load; docs/performance.md). About 0.8 MB per vehicle."""
 
 
 def check_batch(value: Any, flag: str = "--batch") -> int:
@@ -254,6 +266,21 @@ class _Vehicle:
         self.start = i + 1
 
 
+@contextmanager
+def _no_cyclic_gc() -> Iterator[None]:
+    """Python's cyclic garbage collector paused over a lockstep (as ``timeit`` does): the loop
+    makes no reference cycles, its garbage goes by reference counting, and a collection would
+    walk every object of the batch's runs again and again (measured: 13-27 % of the loop at
+    B = 256, docs/performance.md). Restored on exit, as it was."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def _lockstep(
     vehicles: list[_Vehicle],
     dt: float,
@@ -268,7 +295,7 @@ def _lockstep(
             v.reason = Termination.COMPLETED
     perf = time.perf_counter_ns
     i = 0
-    with mujoco_warnings() as warned:
+    with mujoco_warnings() as warned, _no_cyclic_gc():
         while active:
             stepping: list[_Vehicle] = []
             for v in active:
@@ -347,10 +374,10 @@ def _array_lockstep(
 ) -> dict[int, BaseException]:
     """The lockstep of vehicles that share an :func:`_array_key`: the reference (once per
     distinct reference), the sensors, the estimator, the controller, the rows and the
-    termination as array code over the batch; the physics and the command write
-    (``Plant.set_controls``, ``Plant.step``) and the disturbances per vehicle. Every vehicle's
-    rows, order of operations and random draws are those of ``simulate._loop``."""
-    import numpy as np
+    termination as array code over the batch; the command write and the physics as array code
+    and one native call per step (:class:`_Physics`); the disturbances per disturbed vehicle.
+    Every vehicle's rows, order of operations and random draws are those of
+    ``simulate._loop``."""
 
     from quadmj.batch_laws import ArrayEstimator, ArrayHierarchicalBLF, ArraySensors
 
@@ -384,9 +411,6 @@ def _array_lockstep(
     rows3 = np.empty((B, chunk, width))
     for b, v in enumerate(vehicles):
         v.out.rows = rows3[b]
-    qpos = [v.qpos for v in vehicles]
-    qvel = [v.qvel for v in vehicles]
-    sdata = [v.sensordata for v in vehicles]
     fly2 = np.array([v.fly2 for v in vehicles])
     ground = np.array([-math.inf if v.ground is None else v.ground for v in vehicles])
     has_ground = np.array([v.ground is not None for v in vehicles])
@@ -397,106 +421,95 @@ def _array_lockstep(
     F = np.zeros((B, 3))
     T = np.zeros((B, 3))
     cmd = np.zeros((B, 4))
-    cmd_l: list[list[float]] = cmd.tolist()
     tick_q = np.zeros((B, 4))
     tick_b = np.zeros((B, 3))
     sig = np.zeros((B, n_sig))
-    Q = np.concatenate(qpos).reshape(B, 7)
-    plants = [v.plant for v in vehicles]
-    zero4, zero3 = (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-    forces_l: list[tuple] = [zero4] * B  # Plant.forces / gyro_torque of the step, per vehicle
-    gyro_l: list[tuple] = [zero3] * B
+    # the physics: one PlantBatch per MjData layout (one native call each per step)
+    phys = _Physics([v.plant for v in vehicles])
+    forces = np.zeros((B, 4))  # Plant.forces / gyro_torque of the step, per vehicle
+    gyro = np.zeros((B, 3))
+    Q = phys.qpos()
+    # controller tick times since the last flush, the same for every vehicle still active
+    ticks: list[int] = []
     warned_any = np.zeros(B, dtype=bool)
     perf = time.perf_counter_ns
     start = 0
     t_wall = perf()
-    with mujoco_warnings() as warned, np.errstate(all="ignore"):
+
+    def stop(b: int, i: int, why: Termination) -> None:
+        v = vehicles[b]
+        v.reason = why
+        v.i_done = i
+        v.start = start
+        v.out.ticks_ns.extend(ticks)
+        v.flush_to(i)
+        phys.sync(b, forces[b], gyro[b])
+        active[b] = False
+
+    with mujoco_warnings() as warned, np.errstate(all="ignore"), _no_cyclic_gc():
         for i in range(n_steps):
             t = i * dt
-            Vl = np.concatenate(qvel).reshape(B, -1)
-            SD = np.concatenate(sdata).reshape(B, -1)
+            Vl = phys.qvel()
+            P, A, G = phys.sensors(i == 0, (pa, pn), (aa, an), (ga, gn))
             refs = [w.sample(t) for w in trajs] if i else [w.ref for w in trajs]
             RP = np.array([r[0] for r in refs])[inv_a]
             RV = np.array([r[1] for r in refs])[inv_a]
             RA = np.array([r[2] for r in refs])[inv_a]
             RY = np.array([r[4] for r in refs])[inv_a]
             RYR = np.array([r[5] for r in refs])[inv_a]
-            mp, mf, mw = sensors.measure(
-                i, SD[:, pa : pa + pn], SD[:, aa : aa + an], SD[:, ga : ga + gn]
-            )
+            mp, mf, mw = sensors.measure(i, P, A, G)
             if i % sub == 0:
                 tick_q = Q[:, 3:7]
                 t0 = perf()
                 est.update(t, mp, mf, mw)
                 cmd = ctrl.update(mp, RP, RA, RY, RYR, est.q, est.rate, active)
-                per = (perf() - t0) // max(int(active.sum()), 1)
+                ticks.append((perf() - t0) // max(int(active.sum()), 1))
                 sig = ctrl.signals[:, :n_sig]
                 tick_b = sensors.gyro_bias
-                cmd_l = cmd.tolist()
-                for b in np.flatnonzero(active).tolist():
-                    vehicles[b].out.ticks_ns.append(per)
             for b in disturbed:
                 if active[b]:
-                    v = vehicles[b]
-                    force, torque = v.dist.sample(t)
-                    v.plant.set_disturbance(force, torque)
+                    force, torque = vehicles[b].dist.sample(t)
+                    phys.set_disturbance(b, force, torque)
                     F[b] = force
                     T[b] = torque
             # a vehicle whose controller crossed the barrier records this row and stops
             stop_b = active & check_barrier & ctrl.crossed
             stepping = active & ~stop_b
-            # per vehicle: the command (Plant.set_controls: the rotor forces, the gyroscopic
-            # torque) and, unless it stops here, the physics
-            n_warned = len(warned)
-            for b in np.flatnonzero(active).tolist():
-                plant = plants[b]
-                plant.set_controls(cmd_l[b])
-                forces_l[b] = plant.forces
-                gyro_l[b] = plant.gyro_torque
-                if stepping[b]:
-                    plant.step()
-                    if len(warned) > n_warned:  # MuJoCo's warnings of this vehicle's step
-                        vehicles[b].warned.extend(warned[n_warned:])
-                        del warned[n_warned:]
-                        warned_any[b] = True
+            # the command (Plant.set_controls as array code), then the physics of every
+            # vehicle that does not stop here: one native call per layout
+            phys.set_controls(cmd, forces, gyro)
+            for b, msgs in phys.step(stepping, warned).items():
+                vehicles[b].warned.extend(msgs)
+                warned_any[b] = True
             j = i - start
             rows3[:, j, :ROW_WIDTH] = np.concatenate(
                 [Q, Vl, RP, RV, RA, RY[:, None], mp, mf, mw, est.q, est.b, est.innovation,
-                 tick_b, tick_q, cmd, np.array(forces_l), F, T, np.array(gyro_l)],
+                 tick_b, tick_q, cmd, forces, F, T, gyro],
                 axis=1,
             )  # fmt: skip
             if n_sig:
                 rows3[:, j, ROW_WIDTH:] = sig
             if stop_b.any():
                 for b in np.flatnonzero(stop_b).tolist():
-                    v = vehicles[b]
-                    v.reason = Termination.BARRIER_CROSSED
-                    v.i_done = i
-                    v.start = start
-                    v.flush_to(i)
-                active &= ~stop_b
-            Q = np.concatenate(qpos).reshape(B, 7)
+                    stop(b, i, Termination.BARRIER_CROSSED)
+            Q = phys.qpos()
             e = Q[:, 0:3] - RP
             e2 = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1] + e[:, 2] * e[:, 2]
             slow = ~((e2 <= fly2) & (e2 - e2 == 0.0))
             if any_ground:
-                ncon = np.array([v.d.ncon for v in vehicles])
-                slow |= has_ground & ((Q[:, 2] < ground) | (ncon > 0))
+                slow |= has_ground & ((Q[:, 2] < ground) | (phys.ncon() > 0))
             slow |= warned_any
             slow &= active
             if slow.any():
                 for b in np.flatnonzero(slow).tolist():
                     v = vehicles[b]
+                    phys.sync(b, forces[b], gyro[b])  # state_termination reads the contacts
                     why = state_termination(
                         v.plant, Q[b, :3].tolist(), RP[b].tolist(), v.fly2, v.ground,
                         bool(v.warned),
                     )  # fmt: skip
                     if why is not None:
-                        v.reason = why
-                        v.i_done = i
-                        v.start = start
-                        v.flush_to(i)
-                        active[b] = False
+                        stop(b, i, why)
             if not active.any():
                 break
             if i + 1 == n_steps or i + 1 - start == chunk:
@@ -504,9 +517,12 @@ def _array_lockstep(
                     v = vehicles[b]
                     v.i_done = i
                     v.start = start
+                    v.out.ticks_ns.extend(ticks)
                     v.flush_to(i)
                     if i + 1 == n_steps:
                         v.reason = Termination.COMPLETED
+                        phys.sync(b, forces[b], gyro[b])
+                ticks.clear()
                 start = i + 1
                 if interrupt is not None and (signum := interrupt()):
                     raise RunInterrupted(signum, start * dt)
@@ -514,6 +530,94 @@ def _array_lockstep(
     for v in vehicles:
         v.wall_ns = wall
     return failed
+
+
+class _Physics:
+    """The physics of an array group: its vehicles split by MjData layout
+    (:func:`quadmj.plant_batch.layout_key`), one :class:`~quadmj.plant_batch.PlantBatch` per
+    layout, gathered in the group's order (one layout, the usual case: plain views)."""
+
+    def __init__(self, plants: list) -> None:
+        from quadmj.plant_batch import PlantBatch, layout_key
+
+        keys: dict[Any, list[int]] = {}
+        for b, p in enumerate(plants):
+            keys.setdefault(layout_key(p), []).append(b)
+        self.parts = [
+            (np.array(idx), PlantBatch([plants[b] for b in idx])) for idx in keys.values()
+        ]
+        self.n = len(plants)
+        self.one = len(self.parts) == 1
+        self.where = {}  # vehicle -> (its part, its row)
+        for part, (idx, _) in enumerate(self.parts):
+            for row, b in enumerate(idx.tolist()):
+                self.where[b] = (part, row)
+
+    def _gather(self, get, width: int) -> np.ndarray:
+        if self.one:
+            return get(self.parts[0][1]).copy()
+        out = np.empty((self.n, width))
+        for idx, pb in self.parts:
+            out[idx] = get(pb)
+        return out
+
+    def qpos(self) -> np.ndarray:
+        return self._gather(lambda pb: pb.qpos, 7)
+
+    def qvel(self) -> np.ndarray:
+        return self._gather(lambda pb: pb.qvel, 6)
+
+    def ncon(self) -> np.ndarray:
+        if self.one:
+            return self.parts[0][1].ncon.copy()
+        out = np.empty(self.n, dtype=int)
+        for idx, pb in self.parts:
+            out[idx] = pb.ncon
+        return out
+
+    def sensors(self, first: bool, *blocks: tuple[int, int]) -> list[np.ndarray]:
+        """Sensor blocks (address, size) of every vehicle; ``first``: of the initial states."""
+        out = []
+        for a, n in blocks:
+            if first:
+                out.append(self._gather(lambda pb, a=a, n=n: pb.sensordata0[:, a : a + n], n))
+            else:
+                out.append(self._gather(lambda pb, a=a, n=n: pb.sensordata[:, a : a + n], n))
+        return out
+
+    def set_controls(self, cmd: np.ndarray, forces: np.ndarray, gyro: np.ndarray) -> None:
+        """Writes the commands; fills ``forces`` and ``gyro`` (the rows' columns)."""
+        if self.one:
+            f, g = self.parts[0][1].set_controls(cmd)
+            forces[...] = f
+            gyro[...] = g
+            return
+        for idx, pb in self.parts:
+            f, g = pb.set_controls(cmd[idx])
+            forces[idx] = f
+            gyro[idx] = g
+
+    def step(self, stepping: np.ndarray, warned: list[str]) -> dict[int, list[str]]:
+        out: dict[int, list[str]] = {}
+        for idx, pb in self.parts:
+            rows = stepping if self.one else stepping[idx]
+            if rows.all():
+                got = pb.step(None, warned)
+            elif rows.any():
+                got = pb.step(rows, warned)
+            else:
+                continue
+            for row, msgs in got.items():
+                out[int(idx[row])] = msgs
+        return out
+
+    def set_disturbance(self, b: int, force, torque) -> None:
+        part, row = self.where[b]
+        self.parts[part][1].set_disturbance(row, force, torque)
+
+    def sync(self, b: int, forces: np.ndarray, gyro: np.ndarray) -> None:
+        part, row = self.where[b]
+        self.parts[part][1].sync(row, forces, gyro)
 
 
 def _sig(v: _Vehicle, dt: float) -> tuple:
@@ -555,7 +659,8 @@ def _run_one_batch(
             first = _first_state(setup)
             rec = None if recordings is None else recordings[k]
             width = 8 * (ROW_WIDTH + sum(s for _, s in setup.controller.tick_signals()))
-            rows = min(chunk_rows, max(256, ROW_BUDGET_BYTES // (width * len(scenarios))))
+            fit = ROW_BUDGET_BYTES // (width * len(scenarios))
+            rows = min(chunk_rows, max(MIN_CHUNK_ROWS, fit))
             run_id = None if run_ids is None else run_ids[k]
             out = _Sinks(setup, rows, keep_episode, rec, every, (), run_id, None)
         except Exception as exc:
