@@ -52,6 +52,8 @@ from quadmj.simulate import (
     _End,
     _finish,
     _first_state,
+    _FirstState,
+    _loop,
     _Sinks,
     build,
     state_termination,
@@ -522,6 +524,26 @@ def _sig(v: _Vehicle, dt: float) -> tuple:
     return sensor_signature(v.setup.scenario.sensors, dt)
 
 
+def _one_by_one(
+    vehicles: list[_Vehicle],
+    interrupt: Callable[[], int | None] | None,
+    failed: dict[int, BaseException],
+) -> dict[int, _End]:
+    """The vehicles each alone, one after the other, in the single path's loop
+    (``simulate._loop``, on the stages already built for the batch); the ends by vehicle index
+    (a vehicle that raised goes into ``failed``)."""
+    ends: dict[int, _End] = {}
+    for v in vehicles:
+        first = _FirstState(v.ref, v.meas, v.oracle, v.tick_q, v.tick_b)
+        try:
+            ends[v.index] = _loop(v.setup, first, v.out, None, interrupt)
+        except RunInterrupted:
+            raise
+        except Exception as exc:  # this run fails alone
+            failed[v.index] = exc
+    return ends
+
+
 def _end(v: _Vehicle) -> _End:
     assert v.reason is not None
     n_rows = v.i_done + 1 if v.out.n_steps else 0
@@ -538,6 +560,7 @@ def _run_one_batch(
     chunk_rows: int,
     arrays: bool = True,
     array_min: int = ARRAY_MIN_GROUP,
+    lockstep: bool = True,
 ) -> list[Result | BaseException]:
     slots: list[Result | BaseException | None] = [None] * len(scenarios)
     vehicles: list[_Vehicle] = []
@@ -575,6 +598,7 @@ def _run_one_batch(
             else:
                 by_key.setdefault(key, []).append(v)
         failed: dict[int, BaseException] = {}
+        alone: dict[int, _End] = {}
         for key in [k for k, members in by_key.items() if len(members) < array_min]:
             rest.extend(by_key.pop(key))
         rest.sort(key=lambda v: v.index)
@@ -591,8 +615,10 @@ def _run_one_batch(
                     for v in members:
                         v.out.abort()
                     redo.extend(members)
-            if rest:
+            if rest and lockstep:
                 failed.update(_lockstep(rest, dt, interrupt))
+            elif rest:
+                alone.update(_one_by_one(rest, interrupt, failed))
         except BaseException:
             for v in vehicles:
                 if slots[v.index] is None:
@@ -606,7 +632,8 @@ def _run_one_batch(
                 slots[v.index] = failed[v.index]
                 continue
             try:
-                slots[v.index] = _finish(v.setup, v.out, _end(v), v.startup_s)
+                end = alone[v.index] if v.index in alone else _end(v)
+                slots[v.index] = _finish(v.setup, v.out, end, v.startup_s)
             except Exception as exc:
                 v.out.abort()
                 slots[v.index] = exc
@@ -646,6 +673,7 @@ def run_batch(
     chunk_rows: int = CHUNK_ROWS,
     arrays: bool = True,
     array_min: int = ARRAY_MIN_GROUP,
+    lockstep: bool = True,
 ) -> list[Any]:
     """Runs many scenarios, ``batch`` at a time advanced together; their results in order.
 
@@ -667,6 +695,10 @@ def run_batch(
         law in its scalar form, looped per vehicle (the reference the tests compare with).
       array_min: fewest vehicles that share an array group (smaller groups run per vehicle;
         tests set 1 to exercise the array laws on few vehicles).
+      lockstep: the runs that form no array group (another controller, an oracle, air, a group
+        under ``array_min``): True, advanced together in the per-vehicle lockstep; False, each
+        alone in the single path's loop (``simulate._loop``) on the stages built for the batch,
+        which is faster per vehicle today (docs/performance.md). The same numbers either way.
 
     Returns:
       One :class:`~quadmj.simulate.Result` (or, with ``errors="return"``, an exception) per
@@ -714,7 +746,16 @@ def run_batch(
                     out.append(exc)
         else:
             out = _run_one_batch(
-                part, cache, keep_episode, recs, ids, interrupt, chunk_rows, arrays, array_min
+                part,
+                cache,
+                keep_episode,
+                recs,
+                ids,
+                interrupt,
+                chunk_rows,
+                arrays,
+                array_min,
+                lockstep,
             )
         if errors == "raise":
             for r in out:
@@ -724,4 +765,58 @@ def run_batch(
     return results
 
 
-__all__ = ["DEFAULT_BATCH", "check_batch", "run_batch"]
+def run_many(
+    scenarios: Sequence[Scenario],
+    *,
+    batch: int = DEFAULT_BATCH,
+    models: ModelCache | None = None,
+    keep_episode: bool = False,
+    recordings: Sequence[Any] | None = None,
+    run_ids: Sequence[str | None] | None = None,
+    errors: Literal["raise", "return"] = "raise",
+    interrupt: Callable[[], int | None] | None = None,
+) -> list[Any]:
+    """Runs a list of scenarios and returns their results, in order: the public entry point
+    (``from quadmj.batch import run_many``), as the command lines run them.
+
+    ``batch`` consecutive scenarios at a time are built together; those whose laws have array
+    forms and that form a group of at least :data:`ARRAY_MIN_GROUP` advance together as arrays,
+    the others run each alone in the single path's loop. Every result equals
+    ``quadmj.simulate.run`` of its scenario alone, bit for bit (timing metrics aside), for any
+    ``batch``; ``batch=1`` is that single path.
+
+    Example::
+
+        from quadmj.batch import run_many
+        from quadmj.scenario import load_scenario
+
+        scenarios = [load_scenario("scenarios/noise_mocap.yaml", [f"seed={s}"]) for s in range(64)]
+        results = run_many(scenarios)             # list of quadmj.simulate.Result
+        print(sum(r.passed for r in results), "of", len(results), "passed")
+
+    Args:
+      scenarios: validated scenarios (:func:`quadmj.scenario.load_scenario`), in any mix.
+      batch: scenarios built and advanced together (>= 1; default :data:`DEFAULT_BATCH`).
+      models, keep_episode, recordings, run_ids, errors, interrupt: as for :func:`run_batch`.
+
+    Returns:
+      One :class:`~quadmj.simulate.Result` per scenario (with ``errors="return"``, the
+      exception of a run that failed), in order.
+
+    Raises:
+      ValueError: ``batch`` is not an integer >= 1 (naming it), or a bad ``errors``.
+    """
+    return run_batch(
+        scenarios,
+        batch=batch,
+        models=models,
+        keep_episode=keep_episode,
+        recordings=recordings,
+        run_ids=run_ids,
+        errors=errors,
+        interrupt=interrupt,
+        lockstep=False,
+    )
+
+
+__all__ = ["ARRAY_MIN_GROUP", "DEFAULT_BATCH", "check_batch", "run_batch", "run_many"]

@@ -71,6 +71,15 @@ def pytest_addoption(parser: pytest.Parser) -> None:
         help="relative tolerance of --quadmj-baseline (default 0.05, quadmj.compare's)",
     )
     group.addoption(
+        "--quadmj-batch",
+        type=int,
+        default=None,
+        metavar="N",
+        help="seeds of a scenario judged over seeds (statistics:) advanced together in one "
+        "process (quadmj.batch; default quadmj.batch.DEFAULT_BATCH; 1: each alone); the same "
+        "verdicts for any N",
+    )
+    group.addoption(
         "--summary-md",
         "--quadmj-summary-md",
         dest="quadmj_summary_md",
@@ -81,6 +90,9 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 
 def pytest_configure(config: pytest.Config) -> None:
+    batch = config.getoption("quadmj_batch")
+    if batch is not None and batch < 1:  # pytest's own exit code for bad options: 4
+        raise pytest.UsageError(f"--quadmj-batch: expected an integer >= 1 (1 = off), got {batch}")
     target = config.getoption("quadmj_summary_md")
     # xdist workers send their reports to the controller, which writes the one summary
     if config.getoption("quadmj") and target and not hasattr(config, "workerinput"):
@@ -172,7 +184,9 @@ class ScenarioItem(pytest.Item):
         out = Path(out_opt) if out_opt else None
         overrides = _overrides(config)
         try:
-            result = run_one(self.path, overrides, out, progress=False)
+            result = run_one(
+                self.path, overrides, out, progress=False, batch=config.getoption("quadmj_batch")
+            )
         except Exception as exc:
             raise ScenarioError(_one_line(exc, self.path)) from None
         verdict = verdict_of(result, str(self.path), out)

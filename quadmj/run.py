@@ -141,17 +141,22 @@ def run_one(
     record_rate: float | None = None,
     live=None,
     jobs: int = 1,
+    batch: int | None = None,
 ):
     """Loads, runs, records and writes one scenario; returns its Result (raises on bad input),
     or for a scenario with ``statistics`` its :class:`quadmj.verdicts.SeedsResult`.
 
     ``live``: a :class:`quadmj.recording.live.LiveView` to stream the recording to (needs ``out``).
     ``jobs``: worker processes for the seeds of a ``statistics`` scenario (1: in this process).
+    ``batch``: seeds of a ``statistics`` scenario advanced together (quadmj.batch; None:
+    :data:`quadmj.batch.DEFAULT_BATCH`; 1: each alone). The same verdict for any value.
     """
     from quadmj.scenario import load_scenario
 
     scenario = with_record_rate(load_scenario(path, overrides), record_rate)
-    return _simulate(scenario, path.name, overrides, progress, out=out, live=live, jobs=jobs)
+    return _simulate(
+        scenario, path.name, overrides, progress, out=out, live=live, jobs=jobs, batch=batch
+    )
 
 
 def with_record_rate(scenario, record_rate: float | None):
@@ -182,6 +187,7 @@ def _simulate(
     live=None,
     document=None,
     jobs: int = 1,
+    batch: int | None = None,
 ):
     """Runs a scenario without keeping its episode; with ``out``, streams the ``.rrd`` and moves
     both outputs into place at the end (nothing is written when the run fails or is stopped);
@@ -190,10 +196,14 @@ def _simulate(
 
     A scenario with ``statistics`` runs on its seeds 0..N-1 and returns one
     :class:`quadmj.verdicts.SeedsResult`; only its primary seed is recorded (quadmj.verdicts);
-    ``jobs`` > 1 runs the other seeds in that many worker processes.
+    ``jobs`` > 1 runs the other seeds in that many worker processes; ``batch`` of them advance
+    together (None: :data:`quadmj.batch.DEFAULT_BATCH`; 1: each alone).
     """
     if getattr(scenario, "statistics", None) is not None:
+        from quadmj.batch import DEFAULT_BATCH, check_batch
         from quadmj.verdicts import run_seeds
+
+        batch = DEFAULT_BATCH if batch is None else check_batch(batch)
 
         def run_seed(single, document):
             record = document is not None  # the primary seed: recorded, its document the verdict
@@ -208,7 +218,7 @@ def _simulate(
                 document=document,
             )
 
-        return run_seeds(scenario, run_seed, interrupt, jobs=jobs)
+        return run_seeds(scenario, run_seed, interrupt, jobs=jobs, batch=batch)
     from quadmj.outputs import RunInterrupted, RunOutputs
     from quadmj.plant import ModelError
     from quadmj.simulate import run
@@ -262,6 +272,7 @@ def _run_batched(
                 run_ids=None if pairs is None else [o.run_id for o in pairs],
                 errors="return",
                 interrupt=stop,
+                lockstep=False,
             )
             if signum := stop():
                 raise RunInterrupted(signum, None)
@@ -283,6 +294,8 @@ def _run_batched(
                 report.done(path.name, result.exit_code)
                 if result.termination.early:
                     print(f"{path.name}: stopped early: {result.message}", file=sys.stderr)
+                for warning in result.episode.meta.get("warnings", ()):
+                    print(f"{path.name}: warning: {warning}", file=sys.stderr)
     return results
 
 
@@ -321,13 +334,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("runs"), help="output directory (runs/)")
     p.add_argument("--no-record", action="store_true", help="write no .rrd or metrics files")
     p.add_argument("--json", action="store_true", help="print the metrics JSON, not the table")
+    from quadmj.batch import ARRAY_MIN_GROUP, DEFAULT_BATCH
+
     p.add_argument(
         "--batch",
         type=int,
-        default=1,
+        default=None,
         metavar="N",
-        help="with a directory: advance N runs together in this process (quadmj.batch; "
-        "default 1 = off, one run after the other); not with --spawn/--connect",
+        help="advance N runs together in this process (quadmj.batch), bit-identical to 1 (off: "
+        "one run after the other): the seeds of a scenario judged over seeds (statistics:) in "
+        f"groups of at most N (groups under {ARRAY_MIN_GROUP} seeds run singly), and, given "
+        "explicitly, a directory's single-seed scenarios N at a time. Default "
+        f"{DEFAULT_BATCH}; not above 1 with --spawn/--connect",
     )
     p.add_argument(
         "--record-rate",
@@ -451,14 +469,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if isinstance(args, int):  # --help (0) or a usage error (2, message already printed)
         return args
     from quadmj import preflight
-    from quadmj.batch import check_batch
+    from quadmj.batch import DEFAULT_BATCH, check_batch
     from quadmj.scenario import error_source, load_scenario
 
     if args.jobs < 1:
         print(f"error: --jobs: expected an integer >= 1, got {args.jobs}", file=sys.stderr)
         return _cli.EXIT_USAGE
     batch = _Batch(debug=args.debug or _cli.debug_requested([]))
-    batch_size = check_batch(args.batch)
+    # the directory's single-seed scenarios advance together only when --batch is given (they
+    # are different scenarios: by default no group would fill an array group, quadmj.batch)
+    batch_size = 1 if args.batch is None else check_batch(args.batch)
+    seeds_batch = batch_size if args.batch is not None else DEFAULT_BATCH
     files = _scenario_files(args.target)
     out = None if args.no_record else args.out
     overrides = args.overrides
@@ -548,6 +569,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     interrupt=stop,
                     live=live,
                     jobs=args.jobs,
+                    batch=1 if live is not None else seeds_batch,
                 )
             except OSError as exc:
                 batch.fail(path.name, exc, context=f"{path.name}: writing to --out {out}")

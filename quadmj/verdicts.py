@@ -210,11 +210,52 @@ def _seed_outcome(task: tuple[dict[str, Any], str, str, int]) -> SeedRun:
     return SeedRun.of(run(scenario, progress=False, keep_episode=False))
 
 
+def _seeds_outcomes(task: tuple[dict[str, Any], str, str, tuple[int, ...]]) -> list[SeedRun]:
+    """A group of seeds in a worker process, advanced together (quadmj.batch)."""
+    from pathlib import Path
+
+    from quadmj.scenario import load_scenario_dict
+
+    doc, source, base_dir, seeds = task
+    scenarios = [load_scenario_dict({**doc, "seed": s}, source, Path(base_dir)) for s in seeds]
+    return _batched(scenarios, None)
+
+
+def _batched(scenarios: list[Any], interrupt: Callable[[], int | None] | None) -> list[SeedRun]:
+    from quadmj.batch import run_batch
+
+    results = run_batch(scenarios, batch=len(scenarios), interrupt=interrupt, lockstep=False)
+    return [SeedRun.of(r) for r in results]
+
+
+def seed_groups(seeds: list[int], batch: int) -> list[list[int]]:
+    """The seeds in groups advanced together: as few groups of at most ``batch`` as it takes,
+    of even sizes; a group under :data:`quadmj.batch.ARRAY_MIN_GROUP` seeds is split into
+    single seeds (it would gain nothing). ``batch`` 1: every seed alone."""
+    from quadmj.batch import ARRAY_MIN_GROUP
+
+    n = -(-len(seeds) // batch) if seeds else 0
+    out: list[list[int]] = []
+    for g in range(n):
+        group = seeds[g * len(seeds) // n : (g + 1) * len(seeds) // n]
+        out.extend([group] if len(group) >= ARRAY_MIN_GROUP else [[s] for s in group])
+    return out
+
+
+def _group_outcomes(task: tuple[dict[str, Any], str, str, tuple[int, ...]]) -> list[SeedRun]:
+    """One group of :func:`seed_groups` in a worker process (one seed: the single path)."""
+    doc, source, base_dir, seeds = task
+    if len(seeds) == 1:
+        return [_seed_outcome((doc, source, base_dir, seeds[0]))]
+    return _seeds_outcomes(task)
+
+
 def run_seeds(
     scenario: Any,
     run_seed: Callable[[Any, Callable[[Any], dict[str, Any]] | None], Any],
     interrupt: Callable[[], int | None] | None = None,
     jobs: int = 1,
+    batch: int = 1,
 ) -> SeedsResult:
     """Runs a ``statistics`` scenario on seeds 0..N-1 and judges it.
 
@@ -229,6 +270,8 @@ def run_seeds(
       jobs: > 1: the other seeds run in that many worker processes (spawned; the scenario is
         rebuilt from ``to_dict()``, so a controller must be importable by name there: a built-in
         or an entry point) while this process runs the primary seed. The outcomes are the same.
+      batch: seeds advanced together in one process (:func:`seed_groups`; quadmj.batch), the
+        primary seed aside; 1: each alone. The outcomes are the same for any value.
     """
     stats = scenario.statistics
     if stats is None:
@@ -248,7 +291,8 @@ def run_seeds(
             while not pending.ready():
                 pending.wait(0.2)
                 stop_if_asked()
-            outcomes.update(zip(others, pending.get(), strict=True))
+            flat = [run for got in pending.get() for run in got]
+            outcomes.update(zip([s for g in groups for s in g], flat, strict=True))
         runs = dict(outcomes)
         if scenario.seed < stats.seeds:
             runs[scenario.seed] = SeedRun.of(primary)
@@ -258,19 +302,25 @@ def run_seeds(
 
     pending = None
     pool = None
+    groups = seed_groups(others, batch)
     if jobs > 1 and len(others) > 1:
         import multiprocessing as mp
 
         path = single.source_path
-        tasks = [(single.to_dict(), path.name, str(path.parent), seed) for seed in others]
+        tasks = [(single.to_dict(), path.name, str(path.parent), tuple(g)) for g in groups]
         pool = mp.get_context("spawn").Pool(min(jobs, len(tasks)), initializer=_worker_init)
     try:
         if pool is not None:
-            pending = pool.map_async(_seed_outcome, tasks, chunksize=1)
+            pending = pool.map_async(_group_outcomes, tasks, chunksize=1)
         else:
-            for seed in others:
+            for group in groups:
                 stop_if_asked()
-                outcomes[seed] = SeedRun.of(run_seed(dataclasses.replace(single, seed=seed), None))
+                if len(group) == 1:  # the single path, exactly
+                    one = run_seed(dataclasses.replace(single, seed=group[0]), None)
+                    outcomes[group[0]] = SeedRun.of(one)
+                    continue
+                scenarios = [dataclasses.replace(single, seed=seed) for seed in group]
+                outcomes.update(zip(group, _batched(scenarios, interrupt), strict=True))
         stop_if_asked()
         primary = run_seed(single, lambda r: verdict(r).to_json())
         return verdict(primary)

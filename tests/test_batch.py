@@ -173,6 +173,12 @@ def test_bad_batch_on_the_command_lines_is_one_line_exit_2(value, tmp_path, caps
     assert run_main([str(SCENARIOS), "--no-record", "--batch", value]) == 2
     err = capsys.readouterr().err
     assert err.strip().endswith(f"got {value}") and err.count("\n") == 1, err
+    from quadmj.bench import main as bench_main
+
+    bench = ["--scenarios", str(SCENARIOS / "hover_yaw.yaml"), "--out", str(tmp_path / "b")]
+    assert bench_main([*bench, "--batch", value]) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: --batch: expected an integer >= 1 (1 = off), got {value}\n"
 
 
 def _table(out: Path) -> list[dict]:
@@ -270,3 +276,137 @@ def test_an_array_group_that_meets_what_it_cannot_do_falls_back_to_single_runs(m
     assert calls[0] == 50
     for sc, b in zip(scenarios, batched, strict=True):
         _assert_same(run(sc, progress=False), b)
+
+
+# ----------------------------------------------------------------------------------------------
+# The runners' default (quadmj.batch.DEFAULT_BATCH) and where the batches come from
+# ----------------------------------------------------------------------------------------------
+
+
+def test_batch_groups_come_from_the_plan_by_kind_in_even_groups():
+    from quadmj.batch import ARRAY_MIN_GROUP
+    from quadmj.experiments.engine import batch_groups
+
+    n = ARRAY_MIN_GROUP
+    tasks = list(range(3 * n))  # any objects: the groups are a function of the plan only
+    kinds = ["a", "b"] * n + ["a"] * n  # a: 2n tasks, interleaved then consecutive; b: n
+    groups = batch_groups(tasks, 2 * n, kinds)
+    assert groups == [
+        [t for t, k in zip(tasks, kinds, strict=True) if k == "a"],
+        [t for t, k in zip(tasks, kinds, strict=True) if k == "b"],
+    ]
+    # as few groups of at most `batch` as it takes, of even sizes
+    sizes = [len(g) for g in batch_groups(list(range(5 * n)), 2 * n)]
+    assert len(sizes) == 3 and sum(sizes) == 5 * n and max(sizes) - min(sizes) <= 1
+    # a group that cannot hold an array group goes out run by run
+    assert batch_groups(list(range(n - 1)), 64) == [[t] for t in range(n - 1)]
+    singles = batch_groups(tasks, 1, kinds)
+    assert all(len(g) == 1 for g in singles) and sorted(t for (t,) in singles) == tasks
+    with pytest.raises(ConfigError, match="got 0"):
+        batch_groups(tasks, 0)
+
+
+def test_the_batch_kind_leaves_out_what_runs_of_one_batch_may_differ_in():
+    from quadmj.experiments.engine import batch_kind
+
+    base = _load("noise_mocap", [])
+    same = [
+        _load("noise_mocap", ["seed=7"]),
+        _load("noise_mocap", ["controller.gains.kp=[100, 100, 100]"]),
+        _load("noise_mocap", ["initial.attitude=[0.1, 0, 0]"]),
+    ]
+    other = [
+        _load("noise_mocap", [], duration=0.7),
+        _load("noise_mocap", ["sensors.position.noise_std=0.001"]),
+        _load("noise_mocap", ["controller.name=lee_estimated", "controller.gains={}"]),
+    ]
+    assert all(batch_kind(s) == batch_kind(base) for s in same)
+    assert all(batch_kind(s) != batch_kind(base) for s in other)
+
+
+def test_the_default_batch_is_quadmj_batch_default_batch(monkeypatch):
+    import quadmj.batch as qb
+    from quadmj.experiments.engine import resolve_batch
+
+    assert resolve_batch(None) == qb.DEFAULT_BATCH
+    assert resolve_batch(None, run_timeout=3.0) == 1  # a run past its time stops alone
+    assert resolve_batch(5, run_timeout=3.0) == 5
+    monkeypatch.setattr(qb, "DEFAULT_BATCH", 7)
+    assert resolve_batch(None) == 7
+    with pytest.raises(ConfigError, match=r"--batch: expected an integer >= 1 \(1 = off\), got -1"):
+        resolve_batch(-1)
+
+
+def _spy_batches(monkeypatch) -> dict[str, list[int]]:
+    """Counts the runs of every batch quadmj.batch builds and of every array group."""
+    import quadmj.batch as qb
+
+    seen: dict[str, list[int]] = {"batches": [], "arrays": []}
+    one_batch, array_lockstep = qb._run_one_batch, qb._array_lockstep
+
+    def spy_batch(scenarios, *a, **k):
+        seen["batches"].append(len(scenarios))
+        return one_batch(scenarios, *a, **k)
+
+    def spy_arrays(vehicles, *a, **k):
+        seen["arrays"].append(len(vehicles))
+        return array_lockstep(vehicles, *a, **k)
+
+    monkeypatch.setattr(qb, "_run_one_batch", spy_batch)
+    monkeypatch.setattr(qb, "_array_lockstep", spy_arrays)
+    return seen
+
+
+def test_a_sweep_batches_by_default_and_equals_batch_1_bit_for_bit(tmp_path, monkeypatch):
+    import quadmj.batch as qb
+    from quadmj.sweep import main as sweep_main
+
+    n = qb.ARRAY_MIN_GROUP + 2  # the seeds of one cell: one array group
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text(
+        "name: s\n"
+        f"scenarios: [{SCENARIOS / 'noise_mocap.yaml'}, {SCENARIOS / 'step_x.yaml'}]\n"
+        f"set: [duration=0.15]\nseeds: {n}\n"
+    )
+    common = ["--jobs", "1", "--no-progress", "--no-plots"]
+    one = ["--out", str(tmp_path / "one"), "--batch", "1"]
+    assert sweep_main([str(sweep), *one, *common]) in (0, 1)
+    monkeypatch.setattr(qb, "DEFAULT_BATCH", n)  # whatever its value: the default is the constant
+    seen = _spy_batches(monkeypatch)
+    assert sweep_main([str(sweep), "--out", str(tmp_path / "dflt"), *common]) in (0, 1)
+    assert seen == {"batches": [n, n], "arrays": [n, n]}
+    assert _table(tmp_path / "dflt") == _table(tmp_path / "one")
+    assert len(_table(tmp_path / "one")) == 2 * n
+
+
+def test_verdicts_over_seeds_batch_and_equal_batch_1_for_any_jobs(tmp_path, monkeypatch):
+    import json
+
+    import quadmj.batch as qb
+    from quadmj.run import main as run_main
+
+    n = qb.ARRAY_MIN_GROUP + 3  # the primary seed runs alone (recorded), the others together
+    args = [
+        str(SCENARIOS / "noise_mocap.yaml"),
+        "--set",
+        "duration=0.15",
+        "--set",
+        f"statistics={{seeds: {n}, success_rate: 0.5}}",
+    ]
+
+    def doc(out: Path) -> dict:
+        x = json.loads((out / "noise_mocap.metrics.json").read_text())
+        x.pop("run_id")
+        x["metrics"] = {k: v for k, v in x["metrics"].items() if k not in TIMING_METRICS}
+        x["checks"] = [c for c in x["checks"] if c["metric"] not in TIMING_METRICS]
+        assert len(x["statistics"]["per_seed"]) == n
+        return x
+
+    code = run_main([*args, "--out", str(tmp_path / "one"), "--batch", "1"])
+    monkeypatch.setattr(qb, "DEFAULT_BATCH", 64)
+    seen = _spy_batches(monkeypatch)
+    assert run_main([*args, "--out", str(tmp_path / "dflt")]) == code
+    assert seen == {"batches": [n - 1], "arrays": [n - 1]}
+    jobs2 = ["--out", str(tmp_path / "jobs2"), "--jobs", "2", "--batch", "20"]
+    assert run_main([*args, *jobs2]) == code
+    assert doc(tmp_path / "dflt") == doc(tmp_path / "one") == doc(tmp_path / "jobs2")

@@ -477,3 +477,53 @@ def test_stored_tuned_sets_are_bench_columns_made_by_a_bundled_tune():
         assert sc.controller.name == controller
         assert dict(sc.controller.gains) == resolved
         assert set(ts.gains) <= set(resolved) and ts.command.startswith("python -m quadmj.tune")
+
+
+# ----------------------------------------------------------------------------------------------
+# --batch N (runs a worker advances together; not the tune file's `batch`, trials per ask)
+# ----------------------------------------------------------------------------------------------
+
+
+def test_the_trial_table_is_the_same_for_any_batch_and_jobs(tmp_path, monkeypatch):
+    import quadmj.batch as qb
+
+    n_seeds = 8  # 4 trials x 8 seeds = 32 runs of one kind per ask-and-tell batch
+    assert 4 * n_seeds >= qb.ARRAY_MIN_GROUP
+    tune = tmp_path / "t.yaml"
+    tune.write_text(
+        "name: t\ncontroller: hierarchical_blf\n"
+        f"scenarios: [{REPO / 'scenarios/noise_mocap.yaml'}]\n"
+        f"set: [duration=0.15]\nseeds: {n_seeds}\n"
+        "search:\n  kp: {low: 40.0, high: 640.0, log: true}\n"
+        "objective: {metric: position_error_rms_m, aggregate: mean}\n"
+        "trials: 8\nbatch: 4\nsampler: tpe\nseed: 0\ntest_seeds: 2\n"
+    )
+    common = ["--no-progress", "--no-plots"]
+    assert (
+        main([str(tune), "--out", str(tmp_path / "one"), "--jobs", "1", "--batch", "1", *common])
+        == 0
+    )
+    arrays: list[int] = []
+    lockstep = qb._array_lockstep
+
+    def spy(vehicles, *a, **k):
+        arrays.append(len(vehicles))
+        return lockstep(vehicles, *a, **k)
+
+    monkeypatch.setattr(qb, "_array_lockstep", spy)
+    monkeypatch.setattr(qb, "DEFAULT_BATCH", 64)
+    assert main([str(tune), "--out", str(tmp_path / "dflt"), "--jobs", "1", *common]) == 0
+    assert arrays == [32, 32]  # each ask-and-tell batch's runs advanced together as arrays
+    assert _trials_csv(tmp_path / "dflt") == _trials_csv(tmp_path / "one")
+    two = ["--out", str(tmp_path / "two"), "--jobs", "2", "--batch", "32", *common]
+    assert main([str(tune), *two]) == 0
+    assert _trials_csv(tmp_path / "two") == _trials_csv(tmp_path / "one")
+
+
+@pytest.mark.parametrize("value", ["0", "-1"])
+def test_a_bad_batch_is_one_line_exit_2(value, tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main([str(SMOKE), "--out", str(out), "--batch", value]) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: --batch: expected an integer >= 1 (1 = off), got {value}\n"
+    assert not out.exists()

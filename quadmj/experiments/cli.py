@@ -19,6 +19,7 @@ from typing import Any
 from quadmj import __version__, _cli
 from quadmj.errors import ConfigError
 from quadmj.experiments.bench import CONTROLLERS, as_sweep, machine, run_matrix
+from quadmj.experiments.engine import resolve_batch
 from quadmj.experiments.executors import DEFAULT_RETRIES, check_retries, check_run_timeout
 from quadmj.experiments.pipeline import run_sweep, write_results
 from quadmj.experiments.plan import plan
@@ -41,14 +42,24 @@ def _add_worker_flags(p: argparse.ArgumentParser) -> None:
         help="stop a run that takes more than S seconds and record it as an error row "
         "(default: no limit; with --jobs 1 the runs then run in a worker process)",
     )
+    add_batch_flag(p, "runs")
+
+
+def add_batch_flag(p: argparse.ArgumentParser, what: str) -> None:
+    """``--batch N`` of the sweep, the bench, the tuner and the directory runner (default
+    :data:`quadmj.batch.DEFAULT_BATCH`; :func:`resolve_batch` reads it)."""
+    from quadmj.batch import ARRAY_MIN_GROUP, DEFAULT_BATCH
+
     p.add_argument(
         "--batch",
         type=int,
-        default=1,
+        default=None,
         metavar="N",
-        help="runs a worker advances together in one process (quadmj.batch; default 1 = off); "
-        "the batches are N consecutive runs of the plan, so the table is the same for any "
-        "--jobs and for Ray",
+        help=f"{what} a worker advances together in one process (quadmj.batch): N consecutive "
+        f"runs of the plan, so the results are the same for any --jobs and for Ray, and equal "
+        f"--batch 1 (off: each run alone) bit for bit. Groups under {ARRAY_MIN_GROUP} runs, "
+        f"and runs without array laws, take the single path. Default {DEFAULT_BATCH}, or 1 "
+        "with --run-timeout (a run past its time then stops alone)",
     )
 
 
@@ -139,9 +150,7 @@ def sweep_main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError("--jobs", f"expected a positive integer, got {args.jobs}")
         retries = check_retries(args.retries)
         run_timeout = check_run_timeout(args.run_timeout)
-        from quadmj.batch import check_batch
-
-        batch = check_batch(args.batch)
+        batch = resolve_batch(args.batch, run_timeout)
         from quadmj.resources import resolve_sweep_target
 
         sweep = load_sweep(resolve_sweep_target(args.file))  # a path, else a bundled sweep
@@ -268,9 +277,7 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
 
         plan(as_sweep(args.scenarios, columns, args.quick), invalid="refuse")  # bad input first
         check_output_dir(args.out)  # a bad --out is found before the matrix runs, not after
-        from quadmj.batch import check_batch
-
-        batch = check_batch(args.batch)
+        batch = resolve_batch(args.batch, run_timeout)
         cells = run_matrix(
             args.scenarios,
             columns,

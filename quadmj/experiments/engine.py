@@ -41,6 +41,64 @@ def groups_of(tasks: Sequence[Task], size: int = 1) -> list[list[Task]]:
     return [list(tasks[i : i + size]) for i in range(0, len(tasks), size)]
 
 
+def resolve_batch(value: Any, run_timeout: float | None = None) -> int:
+    """The ``--batch`` in force: the value given (checked: an integer >= 1, else ConfigError),
+    else :data:`quadmj.batch.DEFAULT_BATCH`, or 1 with a ``--run-timeout`` (a batch past its
+    limit would stop all its runs)."""
+    from quadmj.batch import DEFAULT_BATCH, check_batch
+
+    if value is None:
+        return 1 if run_timeout is not None else DEFAULT_BATCH
+    return check_batch(value)
+
+
+KIND_FREE = ("seed", "initial")
+"""Top-level scenario keys that runs of one batch kind may differ in (:func:`batch_kind`), with
+``controller.gains``: per-vehicle values of the array laws (quadmj.batch_laws)."""
+
+
+def batch_kind(scenario: Any) -> str:
+    """What runs must share to be grouped by :func:`batch_groups`: the resolved scenario but its
+    seed, initial state and gains (a sweep's cell over seeds, a tuner's trials on one
+    scenario, a region-of-attraction grid). Runs that differ in more (a sensor setting, the
+    duration, another controller) would not share an array group (quadmj.batch)."""
+    import json
+
+    doc = {k: v for k, v in scenario.to_dict().items() if k not in KIND_FREE}
+    ctrl = doc.get("controller")
+    if isinstance(ctrl, dict):
+        doc["controller"] = {k: v for k, v in ctrl.items() if k != "gains"}
+    return json.dumps(doc, sort_keys=True, separators=(",", ":"), default=str)
+
+
+def batch_groups(
+    tasks: Sequence[Task], batch: int, kinds: Sequence[Any] | None = None
+) -> list[list[Task]]:
+    """The groups of ``--batch N``, from the plan alone (never from the job count): the tasks of
+    each kind (``kinds``, one per task, e.g. :func:`batch_kind`; None: all one kind), in plan
+    order, kinds in the order they first appear, in as few groups of at most ``batch`` as it
+    takes, of even sizes. A group too small to hold an array group (under
+    :data:`quadmj.batch.ARRAY_MIN_GROUP` runs) gains nothing from running together, so it is
+    handed out run by run: the single path, spread over the workers as without ``--batch``."""
+    from quadmj.batch import ARRAY_MIN_GROUP
+
+    if batch < 1:
+        raise ConfigError("--batch", f"expected an integer >= 1 (1 = off), got {batch!r}")
+    by_kind: dict[Any, list[Task]] = {}
+    for k, task in enumerate(tasks):
+        by_kind.setdefault(None if kinds is None else kinds[k], []).append(task)
+    out: list[list[Task]] = []
+    for same in by_kind.values():
+        n = -(-len(same) // batch)  # groups of this kind
+        for g in range(n):
+            group = same[g * len(same) // n : (g + 1) * len(same) // n]
+            if len(group) < ARRAY_MIN_GROUP:
+                out.extend([t] for t in group)
+            else:
+                out.append(group)
+    return out
+
+
 def execute_tasks(
     tasks: Sequence[Task],
     executor: Executor,
@@ -48,9 +106,12 @@ def execute_tasks(
     journal: Journal | None = None,
     on_record: OnRecord | None = None,
     group_size: int = 1,
+    batch: int = 1,
+    kinds: Sequence[Any] | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Runs the tasks on ``executor`` in groups of ``group_size``; each record is appended to
-    ``journal`` (if any) and handed to ``on_record`` as it arrives.
+    """Runs the tasks on ``executor`` in groups of ``group_size`` (or, with ``batch`` > 1, in
+    :func:`batch_groups` of ``kinds``); each record is appended to ``journal`` (if any) and
+    handed to ``on_record`` as it arrives.
 
     Returns:
       key -> record, one per task.
@@ -65,7 +126,8 @@ def execute_tasks(
             on_record(rec)
 
     if tasks:
-        executor.run(groups_of(tasks, group_size), take)
+        groups = batch_groups(tasks, batch, kinds) if batch > 1 else groups_of(tasks, group_size)
+        executor.run(groups, take)
     return got
 
 
@@ -105,16 +167,16 @@ def execute_runs(
       executor: an executor to use (and leave open, e.g. a tuner's pool across batches); None:
         one made from ``jobs``, ``ray``, ``retries`` and ``run_timeout``, closed at the end.
       group_size: runs handed to a worker at once (1: one by one).
-      batch: runs a worker advances together (:mod:`quadmj.batch`; 1: off, the single path).
-        Above 1 the groups are ``batch`` consecutive runs of the plan (not of the job count),
-        run by :func:`~quadmj.experiments.worker.run_group_batched` on an executor made here
-        (a given ``executor`` keeps its own group runner and gets groups of ``batch``).
+      batch: runs a worker advances together (:mod:`quadmj.batch`; 1: off, the single path;
+        the command lines default to :data:`quadmj.batch.DEFAULT_BATCH`). Above 1 the groups
+        are :func:`batch_groups` of the plan (not of the job count), run by
+        :func:`~quadmj.experiments.worker.run_group_batched` on an executor made here (a given
+        ``executor`` keeps its own group runner: make it with
+        ``group_runner=run_group_batched``, as the tuner does).
     """
     from quadmj.batch import check_batch
 
     batch = check_batch(batch)
-    if batch > 1:
-        group_size = batch
     if record not in RECORD_MODES:
         raise ConfigError("--record", f"expected one of {', '.join(RECORD_MODES)}, got {record!r}")
     retries = check_retries(retries)
@@ -130,6 +192,7 @@ def execute_runs(
         by_key.setdefault(r.key, []).append(r)
     docs: dict[Path, ScenarioFile] = {}
     tasks: list[Task] = []
+    kinds: list[str] = []
     for key, group in by_key.items():
         r = group[0]
         if key in done:
@@ -154,6 +217,8 @@ def execute_runs(
                 series,
             )
         )
+        if batch > 1:
+            kinds.append(batch_kind(r.scenario))
     own = executor is None
     runner = run_group_batched if batch > 1 else run_group
     if executor is None:
@@ -190,7 +255,13 @@ def execute_runs(
     try:
         done.update(
             execute_tasks(
-                tasks, executor, journal=journal, on_record=on_record, group_size=group_size
+                tasks,
+                executor,
+                journal=journal,
+                on_record=on_record,
+                group_size=group_size,
+                batch=batch,
+                kinds=kinds if batch > 1 else None,
             )
         )
     finally:

@@ -839,11 +839,19 @@ def run_tune(
     *,
     progress: bool | None = None,
     test: bool = True,
+    batch: int = 1,
 ) -> TuneResult:
     """Tunes (resuming from ``out/journal.jsonl``), then tests defaults and the best.
 
     Args:
-      executor: where the runs run (left open; the caller closes it).
+      executor: where the runs run (left open; the caller closes it). With ``batch`` > 1 it
+        must run groups with :func:`~quadmj.experiments.worker.run_group_batched`
+        (``make_executor(..., group_runner=run_group_batched)``), as ``python -m quadmj.tune``
+        makes it.
+      batch: runs a worker advances together (the command line's ``--batch``, not the tune
+        file's ``batch``, which is trials per ask-and-tell batch): the groups are
+        :func:`~quadmj.experiments.engine.batch_groups` of each ask-and-tell batch's runs.
+        1: each run alone. The trials are the same for any value.
       progress: a tqdm bar over runs (None: when stderr is a terminal).
       test: also run the test seeds (False: optimisation only).
     """
@@ -886,7 +894,7 @@ def run_tune(
         def log(run: RunSpec, rec: Mapping[str, Any]) -> None:
             bar.update(1)
 
-        records = execute_runs(runs, out, executor=executor, progress=False, log=log)
+        records = execute_runs(runs, out, executor=executor, progress=False, log=log, batch=batch)
         executed += len(fresh)
         known.update(fresh)
         for rec in records:

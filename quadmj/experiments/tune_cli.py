@@ -99,8 +99,9 @@ def _main(argv: Sequence[str] | None) -> int:
     import sys
 
     from quadmj import _cli
-    from quadmj.experiments.cli import _on_sigterm, _Terminated, stopped_exit
+    from quadmj.experiments.cli import _on_sigterm, _Terminated, resolve_batch, stopped_exit
     from quadmj.experiments.executors import check_retries, check_run_timeout, make_executor
+    from quadmj.experiments.worker import run_group, run_group_batched
 
     parser = build_parser()
     raw = list(sys.argv[1:] if argv is None else argv)
@@ -114,6 +115,7 @@ def _main(argv: Sequence[str] | None) -> int:
             raise ConfigError("--jobs", f"expected a positive integer, got {args.jobs}")
         retries = check_retries(args.retries)
         run_timeout = check_run_timeout(args.run_timeout)
+        batch = resolve_batch(args.batch, run_timeout)
         from quadmj.resources import resolve_tune_target
 
         spec = load_tune(resolve_tune_target(args.file))  # a path, else a bundled tune
@@ -135,8 +137,13 @@ def _main(argv: Sequence[str] | None) -> int:
         from quadmj.experiments.tune_report import write_outputs
 
         command = shlex.join(["python", "-m", "quadmj.tune", *raw])
-        with make_executor(args.jobs, args.ray, retries=retries, run_timeout=run_timeout) as ex:
-            result = run_tune(spec, args.out, ex, progress=args.progress, test=not args.no_test)
+        runner = run_group_batched if batch > 1 else run_group
+        with make_executor(
+            args.jobs, args.ray, retries=retries, run_timeout=run_timeout, group_runner=runner
+        ) as ex:
+            result = run_tune(
+                spec, args.out, ex, progress=args.progress, test=not args.no_test, batch=batch
+            )
         written = write_outputs(result, args.out, command, plots=not args.no_plots)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)

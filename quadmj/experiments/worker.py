@@ -167,9 +167,11 @@ def run_group(tasks: Sequence[Task]) -> list[dict[str, Any]]:
 
 
 def run_group_batched(tasks: Sequence[Task]) -> list[dict[str, Any]]:
-    """The batched group runner (``--batch N``): the group's runs advanced together in this
-    process by :func:`quadmj.batch.run_batch` (one batch of the whole group); one record each,
-    in order, equal to :func:`execute`'s of each task (timing columns aside)."""
+    """The batched group runner (``--batch N``): the group's runs in this process by
+    :func:`quadmj.batch.run_batch` (one batch of the whole group): those that form an array group
+    advance together, the others run each alone in the single path's loop (``lockstep=False``:
+    faster than the per-vehicle lockstep today); one record each, in order, equal to
+    :func:`execute`'s of each task (timing columns aside)."""
     from quadmj.batch import run_batch
 
     t0 = time.perf_counter()
@@ -195,6 +197,7 @@ def run_group_batched(tasks: Sequence[Task]) -> list[dict[str, Any]]:
             keep_episode=series,
             recordings=[tmp for *_, tmp in ready],
             errors="return",
+            lockstep=False,
         )
         for (k, _, rpath, tmp), result in zip(ready, results, strict=True):
             if isinstance(result, BaseException):
