@@ -60,8 +60,23 @@ from quadmj.simulate import (
 )
 from quadmj.types import Oracle
 
-DEFAULT_BATCH = 64
-"""Runs advanced together by :func:`run_batch` when no ``batch`` is given."""
+DEFAULT_BATCH = 1
+"""The one default batch size: of :func:`run_batch` and :func:`run_many`, and of ``--batch`` on
+the sweep, the bench, the tuner and the directory runner (for the seeds of ``statistics:``
+verdicts, also ``pytest --quadmj``). The runners group runs by it from the plan
+(``quadmj.experiments.engine.batch_groups``, ``quadmj.verdicts.seed_groups``): a group of
+fewer than :data:`ARRAY_MIN_GROUP` runs goes run by run, and inside a batch the runs without
+array laws take the single path's loop, so only array groups change the path.
+
+Chosen by measurement on main at 49c3767 (2026-12-20, the shared 2-core machine at load 10-16,
+``nice -n 10``, ``--jobs 1``, interleaved, CPU seconds of the sweep process): the first 64 runs
+of ``sweeps/robustness.yaml`` (noise_mocap, the paper's controller, 10 s) took 28.7 s at
+``--batch 1`` and 43.2 s at ``--batch 64`` (one array group: 1.5x the CPU); 256 such seeds of
+2 s took 28.3 s and 32.4 s at ``--batch 256`` (1.14x). The array path does not pay yet at the
+group sizes the shipped sweeps form (at most 169 runs of a kind), so the default is 1: every
+runner takes today's single path, exactly. Raise it (e.g. to 256) when
+``benchmarks/throughput.py`` shows the array groups faster than the single path per core; the
+results do not change with it (bit-identical), only the speed."""
 
 ARRAY_MIN_GROUP = 32
 """Fewest vehicles that run as an array group: below it the numpy calls' fixed cost exceeds

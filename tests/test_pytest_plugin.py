@@ -241,3 +241,46 @@ def test_the_repository_test_command_collects_no_scenarios():
     assert proc.returncode == 0, proc.stdout[-2000:]
     assert ".yaml" not in proc.stdout
     assert "tests/test_verdicts.py" in proc.stdout
+
+
+def test_quadmj_batch_gives_the_same_verdict_over_seeds(pytester, monkeypatch):
+    import quadmj.batch as qb
+
+    n = qb.ARRAY_MIN_GROUP + 2
+    noisy = (
+        "sensors: {position: {noise_std: 1.0e-4, rate: 200.0, latency: 0.005}}\n"
+        f"statistics: {{seeds: {n}, success_rate: 0.5}}\n"
+    )
+    pytester.makefile(".yaml", noisy=scenario("noisy", "0.01", extra=noisy))
+    arrays: list[int] = []
+    lockstep = qb._array_lockstep
+
+    def spy(vehicles, *a, **k):
+        arrays.append(len(vehicles))
+        return lockstep(vehicles, *a, **k)
+
+    monkeypatch.setattr(qb, "_array_lockstep", spy)
+    from quadmj.metrics import TIMING_METRICS
+
+    docs = []
+    for batch in ("1", "64"):
+        out = f"out{batch}"
+        result = pytester.runpytest("--quadmj", "--quadmj-out", out, "--quadmj-batch", batch)
+        result.assert_outcomes(passed=1)
+        doc = json.loads((pytester.path / out / "noisy.metrics.json").read_text())
+        doc.pop("run_id")
+        doc["metrics"] = {k: v for k, v in doc["metrics"].items() if k not in TIMING_METRICS}
+        doc["checks"] = [c for c in doc["checks"] if c["metric"] not in TIMING_METRICS]
+        docs.append(doc)
+    assert arrays == [n - 1]  # --quadmj-batch 64: the seeds but the primary as one array group
+    assert docs[0] == docs[1] and len(docs[0]["statistics"]["per_seed"]) == n
+
+
+@pytest.mark.parametrize("value", ["0", "-1"])
+def test_a_bad_quadmj_batch_is_a_usage_error_naming_it(pytester, value):
+    pytester.makefile(".yaml", alpha=scenario("alpha"))
+    result = pytester.runpytest("--quadmj", "--quadmj-batch", value)
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(
+        [f"*--quadmj-batch: expected an integer >= 1 (1 = off), got {value}"]
+    )
