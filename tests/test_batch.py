@@ -377,6 +377,14 @@ def test_a_sweep_batches_by_default_and_equals_batch_1_bit_for_bit(tmp_path, mon
     assert seen == {"batches": [n, n], "arrays": [n, n]}
     assert _table(tmp_path / "dflt") == _table(tmp_path / "one")
     assert len(_table(tmp_path / "one")) == 2 * n
+    # the groups come from the plan: the same table on 2 workers and on Ray at the same --batch
+    two = ["--out", str(tmp_path / "two"), "--jobs", "2", "--batch", str(n)]
+    assert sweep_main([str(sweep), *two, "--no-progress", "--no-plots"]) in (0, 1)
+    assert _table(tmp_path / "two") == _table(tmp_path / "one")
+    pytest.importorskip("ray", reason="ray is not installed (pip install 'quadmj[ray]')")
+    ray = ["--out", str(tmp_path / "ray"), "--jobs", "2", "--ray", "--batch", str(n)]
+    assert sweep_main([str(sweep), *ray, "--no-progress", "--no-plots"]) in (0, 1)
+    assert _table(tmp_path / "ray") == _table(tmp_path / "one")
 
 
 def test_verdicts_over_seeds_batch_and_equal_batch_1_for_any_jobs(tmp_path, monkeypatch):
