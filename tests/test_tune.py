@@ -518,6 +518,10 @@ def test_the_trial_table_is_the_same_for_any_batch_and_jobs(tmp_path, monkeypatc
     two = ["--out", str(tmp_path / "two"), "--jobs", "2", "--batch", "32", *common]
     assert main([str(tune), *two]) == 0
     assert _trials_csv(tmp_path / "two") == _trials_csv(tmp_path / "one")
+    pytest.importorskip("ray", reason="ray is not installed (pip install 'quadmj[ray]')")
+    ray = ["--out", str(tmp_path / "ray"), "--jobs", "2", "--ray", "--batch", "32", *common]
+    assert main([str(tune), *ray]) == 0
+    assert _trials_csv(tmp_path / "ray") == _trials_csv(tmp_path / "one")
 
 
 @pytest.mark.parametrize("value", ["0", "-1"])
