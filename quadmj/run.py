@@ -345,7 +345,7 @@ def build_parser() -> argparse.ArgumentParser:
         "one run after the other): the seeds of a scenario judged over seeds (statistics:) in "
         f"groups of at most N (groups under {ARRAY_MIN_GROUP} seeds run singly), and, given "
         "explicitly, a directory's single-seed scenarios N at a time. Default "
-        f"{DEFAULT_BATCH}; not above 1 with --spawn/--connect",
+        f"quadmj.batch.DEFAULT_BATCH = {DEFAULT_BATCH}; not above 1 with --spawn/--connect",
     )
     p.add_argument(
         "--record-rate",

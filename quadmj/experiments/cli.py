@@ -50,16 +50,19 @@ def add_batch_flag(p: argparse.ArgumentParser, what: str) -> None:
     :data:`quadmj.batch.DEFAULT_BATCH`; :func:`resolve_batch` reads it)."""
     from quadmj.batch import ARRAY_MIN_GROUP, DEFAULT_BATCH
 
+    timeout = (
+        "" if DEFAULT_BATCH == 1 else ", or 1 with --run-timeout (a run past its time stops alone)"
+    )
     p.add_argument(
         "--batch",
         type=int,
         default=None,
         metavar="N",
-        help=f"{what} a worker advances together in one process (quadmj.batch): N consecutive "
-        f"runs of the plan, so the results are the same for any --jobs and for Ray, and equal "
-        f"--batch 1 (off: each run alone) bit for bit. Groups under {ARRAY_MIN_GROUP} runs, "
-        f"and runs without array laws, take the single path. Default {DEFAULT_BATCH}, or 1 "
-        "with --run-timeout (a run past its time then stops alone)",
+        help=f"{what} a worker advances together in one process (quadmj.batch): up to N runs of "
+        "one scenario (over seeds, gains, initial states), grouped from the plan, so the results "
+        "are the same for any --jobs and for Ray, and equal --batch 1 (off: each run alone) bit "
+        f"for bit. Groups under {ARRAY_MIN_GROUP} runs, and runs without array laws, take the "
+        f"single path. Default quadmj.batch.DEFAULT_BATCH = {DEFAULT_BATCH}{timeout}",
     )
 
 
