@@ -58,14 +58,31 @@ from quadmj.simulate import (
     _End,
     _finish,
     _first_state,
+    _FirstState,
+    _loop,
     _Sinks,
     build,
     state_termination,
 )
 from quadmj.types import Oracle
 
-DEFAULT_BATCH = 64
-"""Runs advanced together by :func:`run_batch` when no ``batch`` is given."""
+DEFAULT_BATCH = 1
+"""The one default batch size: of :func:`run_batch` and :func:`run_many`, and of ``--batch`` on
+the sweep, the bench, the tuner and the directory runner (for the seeds of ``statistics:``
+verdicts, also ``pytest --quadmj``). The runners group runs by it from the plan
+(``quadmj.experiments.engine.batch_groups``, ``quadmj.verdicts.seed_groups``): a group of
+fewer than :data:`ARRAY_MIN_GROUP` runs goes run by run, and inside a batch the runs without
+array laws take the single path's loop, so only array groups change the path.
+
+Chosen by measurement on main at 49c3767 (2026-12-20, the shared 2-core machine at load 10-16,
+``nice -n 10``, ``--jobs 1``, interleaved, CPU seconds of the sweep process): the first 64 runs
+of ``sweeps/robustness.yaml`` (noise_mocap, the paper's controller, 10 s) took 28.7 s at
+``--batch 1`` and 43.2 s at ``--batch 64`` (one array group: 1.5x the CPU); 256 such seeds of
+2 s took 28.3 s and 32.4 s at ``--batch 256`` (1.14x). The array path does not pay yet at the
+group sizes the shipped sweeps form (at most 169 runs of a kind), so the default is 1: every
+runner takes today's single path, exactly. Raise it (e.g. to 256) when
+``benchmarks/throughput.py`` shows the array groups faster than the single path per core; the
+results do not change with it (bit-identical), only the speed."""
 
 ARRAY_MIN_GROUP = 32
 """Fewest vehicles that run as an array group: below it the numpy calls' fixed cost exceeds
@@ -626,6 +643,26 @@ def _sig(v: _Vehicle, dt: float) -> tuple:
     return sensor_signature(v.setup.scenario.sensors, dt)
 
 
+def _one_by_one(
+    vehicles: list[_Vehicle],
+    interrupt: Callable[[], int | None] | None,
+    failed: dict[int, BaseException],
+) -> dict[int, _End]:
+    """The vehicles each alone, one after the other, in the single path's loop
+    (``simulate._loop``, on the stages already built for the batch); the ends by vehicle index
+    (a vehicle that raised goes into ``failed``)."""
+    ends: dict[int, _End] = {}
+    for v in vehicles:
+        first = _FirstState(v.ref, v.meas, v.oracle, v.tick_q, v.tick_b)
+        try:
+            ends[v.index] = _loop(v.setup, first, v.out, None, interrupt)
+        except RunInterrupted:
+            raise
+        except Exception as exc:  # this run fails alone
+            failed[v.index] = exc
+    return ends
+
+
 def _end(v: _Vehicle) -> _End:
     assert v.reason is not None
     n_rows = v.i_done + 1 if v.out.n_steps else 0
@@ -642,6 +679,7 @@ def _run_one_batch(
     chunk_rows: int,
     arrays: bool = True,
     array_min: int = ARRAY_MIN_GROUP,
+    lockstep: bool = True,
 ) -> list[Result | BaseException]:
     slots: list[Result | BaseException | None] = [None] * len(scenarios)
     vehicles: list[_Vehicle] = []
@@ -680,6 +718,7 @@ def _run_one_batch(
             else:
                 by_key.setdefault(key, []).append(v)
         failed: dict[int, BaseException] = {}
+        alone: dict[int, _End] = {}
         for key in [k for k, members in by_key.items() if len(members) < array_min]:
             rest.extend(by_key.pop(key))
         rest.sort(key=lambda v: v.index)
@@ -696,8 +735,10 @@ def _run_one_batch(
                     for v in members:
                         v.out.abort()
                     redo.extend(members)
-            if rest:
+            if rest and lockstep:
                 failed.update(_lockstep(rest, dt, interrupt))
+            elif rest:
+                alone.update(_one_by_one(rest, interrupt, failed))
         except BaseException:
             for v in vehicles:
                 if slots[v.index] is None:
@@ -711,7 +752,8 @@ def _run_one_batch(
                 slots[v.index] = failed[v.index]
                 continue
             try:
-                slots[v.index] = _finish(v.setup, v.out, _end(v), v.startup_s)
+                end = alone[v.index] if v.index in alone else _end(v)
+                slots[v.index] = _finish(v.setup, v.out, end, v.startup_s)
             except Exception as exc:
                 v.out.abort()
                 slots[v.index] = exc
@@ -751,6 +793,7 @@ def run_batch(
     chunk_rows: int = CHUNK_ROWS,
     arrays: bool = True,
     array_min: int = ARRAY_MIN_GROUP,
+    lockstep: bool = True,
 ) -> list[Any]:
     """Runs many scenarios, ``batch`` at a time advanced together; their results in order.
 
@@ -772,6 +815,10 @@ def run_batch(
         law in its scalar form, looped per vehicle (the reference the tests compare with).
       array_min: fewest vehicles that share an array group (smaller groups run per vehicle;
         tests set 1 to exercise the array laws on few vehicles).
+      lockstep: the runs that form no array group (another controller, an oracle, air, a group
+        under ``array_min``): True, advanced together in the per-vehicle lockstep; False, each
+        alone in the single path's loop (``simulate._loop``) on the stages built for the batch,
+        which is faster per vehicle today (docs/performance.md). The same numbers either way.
 
     Returns:
       One :class:`~quadmj.simulate.Result` (or, with ``errors="return"``, an exception) per
@@ -819,7 +866,16 @@ def run_batch(
                     out.append(exc)
         else:
             out = _run_one_batch(
-                part, cache, keep_episode, recs, ids, interrupt, chunk_rows, arrays, array_min
+                part,
+                cache,
+                keep_episode,
+                recs,
+                ids,
+                interrupt,
+                chunk_rows,
+                arrays,
+                array_min,
+                lockstep,
             )
         if errors == "raise":
             for r in out:
@@ -829,4 +885,58 @@ def run_batch(
     return results
 
 
-__all__ = ["DEFAULT_BATCH", "check_batch", "run_batch"]
+def run_many(
+    scenarios: Sequence[Scenario],
+    *,
+    batch: int = DEFAULT_BATCH,
+    models: ModelCache | None = None,
+    keep_episode: bool = False,
+    recordings: Sequence[Any] | None = None,
+    run_ids: Sequence[str | None] | None = None,
+    errors: Literal["raise", "return"] = "raise",
+    interrupt: Callable[[], int | None] | None = None,
+) -> list[Any]:
+    """Runs a list of scenarios and returns their results, in order: the public entry point
+    (``from quadmj.batch import run_many``), as the command lines run them.
+
+    ``batch`` consecutive scenarios at a time are built together; those whose laws have array
+    forms and that form a group of at least :data:`ARRAY_MIN_GROUP` advance together as arrays,
+    the others run each alone in the single path's loop. Every result equals
+    ``quadmj.simulate.run`` of its scenario alone, bit for bit (timing metrics aside), for any
+    ``batch``; ``batch=1`` is that single path.
+
+    Example::
+
+        from quadmj.batch import run_many
+        from quadmj.scenario import load_scenario
+
+        scenarios = [load_scenario("scenarios/noise_mocap.yaml", [f"seed={s}"]) for s in range(64)]
+        results = run_many(scenarios)             # list of quadmj.simulate.Result
+        print(sum(r.passed for r in results), "of", len(results), "passed")
+
+    Args:
+      scenarios: validated scenarios (:func:`quadmj.scenario.load_scenario`), in any mix.
+      batch: scenarios built and advanced together (>= 1; default :data:`DEFAULT_BATCH`).
+      models, keep_episode, recordings, run_ids, errors, interrupt: as for :func:`run_batch`.
+
+    Returns:
+      One :class:`~quadmj.simulate.Result` per scenario (with ``errors="return"``, the
+      exception of a run that failed), in order.
+
+    Raises:
+      ValueError: ``batch`` is not an integer >= 1 (naming it), or a bad ``errors``.
+    """
+    return run_batch(
+        scenarios,
+        batch=batch,
+        models=models,
+        keep_episode=keep_episode,
+        recordings=recordings,
+        run_ids=run_ids,
+        errors=errors,
+        interrupt=interrupt,
+        lockstep=False,
+    )
+
+
+__all__ = ["ARRAY_MIN_GROUP", "DEFAULT_BATCH", "check_batch", "run_batch", "run_many"]

@@ -26,6 +26,7 @@ from quadmj.experiments.bench import (
     run_matrix,
     vehicle_columns,
 )
+from quadmj.experiments.engine import resolve_batch
 from quadmj.experiments.executors import DEFAULT_RETRIES, check_retries, check_run_timeout
 from quadmj.experiments.pipeline import run_sweep, write_results, write_vehicle_results
 from quadmj.experiments.plan import plan
@@ -48,14 +49,27 @@ def _add_worker_flags(p: argparse.ArgumentParser) -> None:
         help="stop a run that takes more than S seconds and record it as an error row "
         "(default: no limit; with --jobs 1 the runs then run in a worker process)",
     )
+    add_batch_flag(p, "runs")
+
+
+def add_batch_flag(p: argparse.ArgumentParser, what: str) -> None:
+    """``--batch N`` of the sweep, the bench, the tuner and the directory runner (default
+    :data:`quadmj.batch.DEFAULT_BATCH`; :func:`resolve_batch` reads it)."""
+    from quadmj.batch import ARRAY_MIN_GROUP, DEFAULT_BATCH
+
+    timeout = (
+        "" if DEFAULT_BATCH == 1 else ", or 1 with --run-timeout (a run past its time stops alone)"
+    )
     p.add_argument(
         "--batch",
         type=int,
-        default=1,
+        default=None,
         metavar="N",
-        help="runs a worker advances together in one process (quadmj.batch; default 1 = off); "
-        "the batches are N consecutive runs of the plan, so the table is the same for any "
-        "--jobs and for Ray",
+        help=f"{what} a worker advances together in one process (quadmj.batch): up to N runs of "
+        "one scenario (over seeds, gains, initial states), grouped from the plan, so the results "
+        "are the same for any --jobs and for Ray, and equal --batch 1 (off: each run alone) bit "
+        f"for bit. Groups under {ARRAY_MIN_GROUP} runs, and runs without array laws, take the "
+        f"single path. Default quadmj.batch.DEFAULT_BATCH = {DEFAULT_BATCH}{timeout}",
     )
 
 
@@ -146,9 +160,7 @@ def sweep_main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError("--jobs", f"expected a positive integer, got {args.jobs}")
         retries = check_retries(args.retries)
         run_timeout = check_run_timeout(args.run_timeout)
-        from quadmj.batch import check_batch
-
-        batch = check_batch(args.batch)
+        batch = resolve_batch(args.batch, run_timeout)
         from quadmj.resources import resolve_sweep_target
 
         sweep = load_sweep(resolve_sweep_target(args.file))  # a path, else a bundled sweep
@@ -296,9 +308,7 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
         sweep = as_sweep(args.scenarios, columns, args.quick, vehicles)
         plan(sweep, invalid="refuse")  # bad input first
         check_output_dir(args.out)  # a bad --out is found before the matrix runs, not after
-        from quadmj.batch import check_batch
-
-        batch = check_batch(args.batch)
+        batch = resolve_batch(args.batch, run_timeout)
         cells = run_matrix(
             args.scenarios,
             columns,
