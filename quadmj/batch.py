@@ -66,23 +66,29 @@ from quadmj.simulate import (
 )
 from quadmj.types import Oracle
 
-DEFAULT_BATCH = 1
+DEFAULT_BATCH = 256
 """The one default batch size: of :func:`run_batch` and :func:`run_many`, and of ``--batch`` on
 the sweep, the bench, the tuner and the directory runner (for the seeds of ``statistics:``
 verdicts, also ``pytest --quadmj``). The runners group runs by it from the plan
-(``quadmj.experiments.engine.batch_groups``, ``quadmj.verdicts.seed_groups``): a group of
-fewer than :data:`ARRAY_MIN_GROUP` runs goes run by run, and inside a batch the runs without
-array laws take the single path's loop, so only array groups change the path.
+(``quadmj.experiments.engine.batch_groups``, ``quadmj.verdicts.seed_groups``): only runs that
+can form array groups (the paper's controller without an oracle) are grouped, a group of fewer
+than :data:`ROUTE_MIN_GROUP` runs goes run by run, and inside a batch the runs without array
+laws take the single path's loop, so only array groups change the path. The results do not
+depend on it (bit-identical), only the speed.
 
-Chosen by measurement on main at 49c3767 (2026-12-20, the shared 2-core machine at load 10-16,
-``nice -n 10``, ``--jobs 1``, interleaved, CPU seconds of the sweep process): the first 64 runs
-of ``sweeps/robustness.yaml`` (noise_mocap, the paper's controller, 10 s) took 28.7 s at
-``--batch 1`` and 43.2 s at ``--batch 64`` (one array group: 1.5x the CPU); 256 such seeds of
-2 s took 28.3 s and 32.4 s at ``--batch 256`` (1.14x). The array path does not pay yet at the
-group sizes the shipped sweeps form (at most 169 runs of a kind), so the default is 1: every
-runner takes today's single path, exactly. Raise it (e.g. to 256) when
-``benchmarks/throughput.py`` shows the array groups faster than the single path per core; the
-results do not change with it (bit-identical), only the speed."""
+Chosen by measurement (2026-12-20, the project's 2-core machine at load 2-4, interleaved, five
+alternations): 100 seeds each of ``noise_mocap`` and ``turbulence`` cut to 3 s (a sweep of 200
+runs, ``--jobs 2``) took 22.6, 21.1, 25.2, 30.2, 24.3 s of CPU batched (two array groups of
+100) against 25.3, 26.7, 32.2, 30.3, 36.2 s at ``--batch 1`` (wall 12.6-18.9 s against
+13.6-20.3 s): about 15 % less CPU, with identical tables. Below about 64 runs an array group
+does not beat the single path (docs/performance.md), hence :data:`ROUTE_MIN_GROUP`. Before the
+physics went through ``mujoco.batch`` (main at 49c3767) the array path cost 1.14-1.5x the single
+path's CPU and the default was 1."""
+
+ROUTE_MIN_GROUP = 64
+"""Fewest runs of one kind the runners send out as one batch (``engine.batch_groups``,
+``verdicts.seed_groups``); fewer go run by run, spread over the workers. An array group of 64
+is about even with the single path, of 100-1024 faster (docs/performance.md)."""
 
 ARRAY_MIN_GROUP = 32
 """Fewest vehicles that run as an array group: below it the numpy calls' fixed cost exceeds
@@ -939,4 +945,11 @@ def run_many(
     )
 
 
-__all__ = ["ARRAY_MIN_GROUP", "DEFAULT_BATCH", "check_batch", "run_batch", "run_many"]
+__all__ = [
+    "ARRAY_MIN_GROUP",
+    "DEFAULT_BATCH",
+    "ROUTE_MIN_GROUP",
+    "check_batch",
+    "run_batch",
+    "run_many",
+]

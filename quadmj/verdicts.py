@@ -230,15 +230,15 @@ def _batched(scenarios: list[Any], interrupt: Callable[[], int | None] | None) -
 
 def seed_groups(seeds: list[int], batch: int) -> list[list[int]]:
     """The seeds in groups advanced together: as few groups of at most ``batch`` as it takes,
-    of even sizes; a group under :data:`quadmj.batch.ARRAY_MIN_GROUP` seeds is split into
+    of even sizes; a group under :data:`quadmj.batch.ROUTE_MIN_GROUP` seeds is split into
     single seeds (it would gain nothing). ``batch`` 1: every seed alone."""
-    from quadmj.batch import ARRAY_MIN_GROUP
+    from quadmj.batch import ROUTE_MIN_GROUP
 
     n = -(-len(seeds) // batch) if seeds else 0
     out: list[list[int]] = []
     for g in range(n):
         group = seeds[g * len(seeds) // n : (g + 1) * len(seeds) // n]
-        out.extend([group] if len(group) >= ARRAY_MIN_GROUP else [[s] for s in group])
+        out.extend([group] if len(group) >= ROUTE_MIN_GROUP else [[s] for s in group])
     return out
 
 

@@ -229,6 +229,8 @@ def test_the_array_laws_are_used_where_they_can(cases, monkeypatch):
         return real(vehicles, dt, interrupt)
 
     monkeypatch.setattr(qb, "_array_lockstep", spy)
+    # the routing minimum down to the array minimum: small, fast groups still batch
+    monkeypatch.setattr(qb, "ROUTE_MIN_GROUP", qb.ARRAY_MIN_GROUP)
     scenarios, _ = cases
     run_batch(scenarios, batch=len(scenarios), array_min=1)
     names = [n for group in seen for n in group]
@@ -420,10 +422,14 @@ def test_the_garbage_collector_is_as_it_was_after_a_batch():
 
 
 def test_batch_groups_come_from_the_plan_by_kind_in_even_groups():
-    from quadmj.batch import ARRAY_MIN_GROUP
-    from quadmj.experiments.engine import batch_groups
+    from quadmj.batch import ROUTE_MIN_GROUP
+    from quadmj.experiments.engine import SINGLE_KIND, batch_groups
 
-    n = ARRAY_MIN_GROUP
+    n = ROUTE_MIN_GROUP
+    # runs that cannot form array groups go one by one, however many there are
+    assert batch_groups(list(range(2 * n)), 2 * n, [SINGLE_KIND] * (2 * n)) == [
+        [t] for t in range(2 * n)
+    ]
     tasks = list(range(3 * n))  # any objects: the groups are a function of the plan only
     kinds = ["a", "b"] * n + ["a"] * n  # a: 2n tasks, interleaved then consecutive; b: n
     groups = batch_groups(tasks, 2 * n, kinds)
@@ -458,6 +464,12 @@ def test_the_batch_kind_leaves_out_what_runs_of_one_batch_may_differ_in():
     ]
     assert all(batch_kind(s) == batch_kind(base) for s in same)
     assert all(batch_kind(s) != batch_kind(base) for s in other)
+    # no array form: another controller, or an oracle channel
+    from quadmj.experiments.engine import SINGLE_KIND
+
+    assert batch_kind(other[2]) == SINGLE_KIND
+    assert batch_kind(_load("noise_mocap", ["controller.oracle=[attitude]"])) == SINGLE_KIND
+    assert batch_kind(base) != SINGLE_KIND
 
 
 def test_the_default_batch_is_quadmj_batch_default_batch(monkeypatch):
@@ -490,6 +502,8 @@ def _spy_batches(monkeypatch) -> dict[str, list[int]]:
 
     monkeypatch.setattr(qb, "_run_one_batch", spy_batch)
     monkeypatch.setattr(qb, "_array_lockstep", spy_arrays)
+    # the routing minimum down to the array minimum: small, fast groups still batch
+    monkeypatch.setattr(qb, "ROUTE_MIN_GROUP", qb.ARRAY_MIN_GROUP)
     return seen
 
 

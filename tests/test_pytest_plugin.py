@@ -260,6 +260,8 @@ def test_quadmj_batch_gives_the_same_verdict_over_seeds(pytester, monkeypatch):
         return lockstep(vehicles, *a, **k)
 
     monkeypatch.setattr(qb, "_array_lockstep", spy)
+    # the routing minimum down to the array minimum: small, fast groups still batch
+    monkeypatch.setattr(qb, "ROUTE_MIN_GROUP", qb.ARRAY_MIN_GROUP)
     from quadmj.metrics import TIMING_METRICS
 
     docs = []

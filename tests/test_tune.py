@@ -511,6 +511,8 @@ def test_the_trial_table_is_the_same_for_any_batch_and_jobs(tmp_path, monkeypatc
         return lockstep(vehicles, *a, **k)
 
     monkeypatch.setattr(qb, "_array_lockstep", spy)
+    # the routing minimum down to the array minimum: small, fast groups still batch
+    monkeypatch.setattr(qb, "ROUTE_MIN_GROUP", qb.ARRAY_MIN_GROUP)
     monkeypatch.setattr(qb, "DEFAULT_BATCH", 64)
     assert main([str(tune), "--out", str(tmp_path / "dflt"), "--jobs", "1", *common]) == 0
     assert arrays == [32, 32]  # each ask-and-tell batch's runs advanced together as arrays

@@ -67,8 +67,18 @@ def batch_kind(scenario: Any) -> str:
     doc = {k: v for k, v in scenario.to_dict().items() if k not in KIND_FREE}
     ctrl = doc.get("controller")
     if isinstance(ctrl, dict):
+        if ctrl.get("name") not in ARRAY_CONTROLLERS or ctrl.get("oracle"):
+            return SINGLE_KIND
         doc["controller"] = {k: v for k, v in ctrl.items() if k != "gains"}
     return json.dumps(doc, sort_keys=True, separators=(",", ":"), default=str)
+
+
+ARRAY_CONTROLLERS = ("hierarchical_blf",)
+"""Controllers with an array form (quadmj.batch_laws): only their runs are worth grouping."""
+
+SINGLE_KIND = ""
+"""The kind of a run that cannot join an array group (another controller, an oracle channel):
+:func:`batch_groups` hands such runs out one by one, so that they spread over the workers."""
 
 
 def batch_groups(
@@ -77,10 +87,11 @@ def batch_groups(
     """The groups of ``--batch N``, from the plan alone (never from the job count): the tasks of
     each kind (``kinds``, one per task, e.g. :func:`batch_kind`; None: all one kind), in plan
     order, kinds in the order they first appear, in as few groups of at most ``batch`` as it
-    takes, of even sizes. A group too small to hold an array group (under
-    :data:`quadmj.batch.ARRAY_MIN_GROUP` runs) gains nothing from running together, so it is
-    handed out run by run: the single path, spread over the workers as without ``--batch``."""
-    from quadmj.batch import ARRAY_MIN_GROUP
+    takes, of even sizes. A group too small to pay (under :data:`quadmj.batch.ROUTE_MIN_GROUP`
+    runs), and the runs of :data:`SINGLE_KIND` (no array laws), gain nothing from running
+    together, so they are handed out run by run: the single path, spread over the workers as
+    without ``--batch``."""
+    from quadmj.batch import ROUTE_MIN_GROUP
 
     if batch < 1:
         raise ConfigError("--batch", f"expected an integer >= 1 (1 = off), got {batch!r}")
@@ -88,11 +99,11 @@ def batch_groups(
     for k, task in enumerate(tasks):
         by_kind.setdefault(None if kinds is None else kinds[k], []).append(task)
     out: list[list[Task]] = []
-    for same in by_kind.values():
+    for kind, same in by_kind.items():
         n = -(-len(same) // batch)  # groups of this kind
         for g in range(n):
             group = same[g * len(same) // n : (g + 1) * len(same) // n]
-            if len(group) < ARRAY_MIN_GROUP:
+            if len(group) < ROUTE_MIN_GROUP or kind == SINGLE_KIND:
                 out.extend([t] for t in group)
             else:
                 out.append(group)
