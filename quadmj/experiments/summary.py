@@ -163,6 +163,24 @@ def _table(
     return lines
 
 
+def _run_lines(meta: Mapping[str, Any], n_cells: int) -> list[str]:
+    """The bench header's lines on the run itself: command, date and wall time, machine, versions
+    and, in quick mode, the cap."""
+    v = meta.get("versions", {})
+    out = [
+        f"- command: `{meta['command']}`",
+        f"- date: {meta['date']}; wall time {meta['wall_s']:.0f} s for {n_cells} cells"
+        f" ({meta['jobs']} job(s))",
+        f"- machine: {meta['machine']}",
+        "- versions: "
+        + ", ".join(f"{k} {v[k]}" for k in ("quadmj", "mujoco", "numpy", "python") if k in v)
+        + (f", git {str(v['git_commit'])[:12]}" if v.get("git_commit") else ""),
+    ]
+    if meta.get("quick") is not None:
+        out.append(f"- **quick mode**: durations capped at {meta['quick']:g} s (smoke test only)")
+    return out
+
+
 def bench_markdown(cells: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> str:
     """The bench's ``results.md``: header, legend and one table per metric group."""
     rows: list[str] = []
@@ -178,7 +196,6 @@ def bench_markdown(cells: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) 
         by[(c["scenario"], c["controller"])] = c
     oracle_cols = {c["controller"] for c in cells if c["uses_velocity"]}
     headers = {c: f"{c}{ORACLE_MARK}" if c in oracle_cols else c for c in cols}
-    v = meta.get("versions", {})
     vehicle = meta.get("vehicle")
     title = "# quadmj benchmark: controllers side by side"
     if vehicle is not None:
@@ -186,16 +203,8 @@ def bench_markdown(cells: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) 
     out = [
         title,
         "",
-        f"- command: `{meta['command']}`",
-        f"- date: {meta['date']}; wall time {meta['wall_s']:.0f} s for {len(cells)} cells"
-        f" ({meta['jobs']} job(s))",
-        f"- machine: {meta['machine']}",
-        "- versions: "
-        + ", ".join(f"{k} {v[k]}" for k in ("quadmj", "mujoco", "numpy", "python") if k in v)
-        + (f", git {str(v['git_commit'])[:12]}" if v.get("git_commit") else ""),
+        *_run_lines(meta, len(cells)),
     ]
-    if meta.get("quick") is not None:
-        out.append(f"- **quick mode**: durations capped at {meta['quick']:g} s (smoke test only)")
     if vehicle is not None:
         out.append(
             f"- vehicle: `{vehicle}`, on every cell (`--set {meta['vehicle_override']}` before"
@@ -301,20 +310,11 @@ def vehicles_markdown(
         if c["controller"] not in cols:
             cols.append(c["controller"])
     scenarios = list(dict.fromkeys(c["scenario"] for c in cells))
-    v = meta.get("versions", {})
     out = [
         "# quadmj benchmark: vehicles x controllers x scenarios",
         "",
-        f"- command: `{meta['command']}`",
-        f"- date: {meta['date']}; wall time {meta['wall_s']:.0f} s for {len(cells)} cells"
-        f" ({meta['jobs']} job(s))",
-        f"- machine: {meta['machine']}",
-        "- versions: "
-        + ", ".join(f"{k} {v[k]}" for k in ("quadmj", "mujoco", "numpy", "python") if k in v)
-        + (f", git {str(v['git_commit'])[:12]}" if v.get("git_commit") else ""),
+        *_run_lines(meta, len(cells)),
     ]
-    if meta.get("quick") is not None:
-        out.append(f"- **quick mode**: durations capped at {meta['quick']:g} s (smoke test only)")
     out += [
         f"- scenarios ({len(scenarios)}): " + ", ".join(f"`{s}`" for s in scenarios),
         "",
