@@ -145,6 +145,17 @@ def sweep_parser() -> argparse.ArgumentParser:
     return p
 
 
+def executor_flags(args: argparse.Namespace) -> tuple[int, float | None, int]:
+    """The executor flags every experiment CLI shares, checked (ConfigError naming the flag):
+    ``--jobs`` (>= 1), then ``(retries, run_timeout, batch)`` from ``--retries``,
+    ``--run-timeout`` and ``--batch`` (its default resolved, :func:`resolve_batch`)."""
+    if args.jobs < 1:
+        raise ConfigError("--jobs", f"expected a positive integer, got {args.jobs}")
+    retries = check_retries(args.retries)
+    run_timeout = check_run_timeout(args.run_timeout)
+    return retries, run_timeout, resolve_batch(args.batch, run_timeout)
+
+
 @_cli.command("quadmj.sweep")
 def sweep_main(argv: Sequence[str] | None = None) -> int:
     """``python -m quadmj.sweep FILE --out DIR ...``; returns the exit code."""
@@ -156,11 +167,7 @@ def sweep_main(argv: Sequence[str] | None = None) -> int:
     previous = signal.getsignal(signal.SIGTERM)
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        if args.jobs < 1:
-            raise ConfigError("--jobs", f"expected a positive integer, got {args.jobs}")
-        retries = check_retries(args.retries)
-        run_timeout = check_run_timeout(args.run_timeout)
-        batch = resolve_batch(args.batch, run_timeout)
+        retries, run_timeout, batch = executor_flags(args)
         from quadmj.resources import resolve_sweep_target
 
         sweep = load_sweep(resolve_sweep_target(args.file))  # a path, else a bundled sweep
@@ -298,17 +305,13 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
         columns = None  # every column, with the *_tuned ones of each vehicle
     t0 = time.perf_counter()
     try:
-        if args.jobs < 1:
-            raise ConfigError("--jobs", f"expected a positive integer, got {args.jobs}")
-        retries = check_retries(args.retries)
-        run_timeout = check_run_timeout(args.run_timeout)
+        retries, run_timeout, batch = executor_flags(args)
         from quadmj.preflight import check_output_dir
 
         per_vehicle = None if vehicles is None else vehicle_columns(vehicles, columns)
         sweep = as_sweep(args.scenarios, columns, args.quick, vehicles)
         plan(sweep, invalid="refuse")  # bad input first
         check_output_dir(args.out)  # a bad --out is found before the matrix runs, not after
-        batch = resolve_batch(args.batch, run_timeout)
         cells = run_matrix(
             args.scenarios,
             columns,

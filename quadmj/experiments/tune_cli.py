@@ -99,8 +99,8 @@ def _main(argv: Sequence[str] | None) -> int:
     import sys
 
     from quadmj import _cli
-    from quadmj.experiments.cli import _on_sigterm, _Terminated, resolve_batch, stopped_exit
-    from quadmj.experiments.executors import check_retries, check_run_timeout, make_executor
+    from quadmj.experiments.cli import _on_sigterm, _Terminated, executor_flags, stopped_exit
+    from quadmj.experiments.executors import make_executor
     from quadmj.experiments.worker import run_group, run_group_batched
 
     parser = build_parser()
@@ -111,11 +111,7 @@ def _main(argv: Sequence[str] | None) -> int:
     previous = signal.getsignal(signal.SIGTERM)
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        if args.jobs < 1:
-            raise ConfigError("--jobs", f"expected a positive integer, got {args.jobs}")
-        retries = check_retries(args.retries)
-        run_timeout = check_run_timeout(args.run_timeout)
-        batch = resolve_batch(args.batch, run_timeout)
+        retries, run_timeout, batch = executor_flags(args)
         from quadmj.resources import resolve_tune_target
 
         spec = load_tune(resolve_tune_target(args.file))  # a path, else a bundled tune
