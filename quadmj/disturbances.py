@@ -37,7 +37,7 @@ own: turbulence draws its normals from it in blocks, ahead of use).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -347,18 +347,15 @@ class Turbulence:
             self._lat.append((e, e * dt, l11, l21, l22, g * a * (1.0 - _SQRT3), g * _SQRT3))
         # Stationary initial state: u ~ N(0, sigma_u^2); lateral P = [[2/b^3, 1/b^2], [., 1/b]].
         n = rng.standard_normal(5).tolist()
-        self._u = sigma[0] * n[0]
+        u0 = sigma[0] * n[0]
         states = []
         for axis, (i, j) in zip((1, 2), ((1, 2), (3, 4)), strict=True):
             b = 2.0 * airspeed / length_scale[axis]
             p11 = math.sqrt(2.0 / b**3)
             x1 = p11 * n[i]
             x2 = (1.0 / b**2) / p11 * n[i] + math.sqrt(0.5 / b) * n[j]
-            states.append([x1, x2])
-        self._y1, self._y2 = states[0]
-        self._z1, self._z2 = states[1]
-        self._noise: list[list[float]] = []
-        self._row = 0
+            states.append((x1, x2))
+        self.evaluate, self.velocity = self._stepper(u0, *states[0], *states[1])
 
     @classmethod
     def from_params(
@@ -387,43 +384,55 @@ class Turbulence:
             end,
         )
 
-    def velocity(self) -> Vec3:
-        """The turbulence velocity (u, v, w) of the current step [m/s] (without mean wind)."""
-        cy1, cy2 = self._lat[0][5:]
-        cz1, cz2 = self._lat[1][5:]
-        return (self._u, cy1 * self._y1 + cy2 * self._y2, cz1 * self._z1 + cz2 * self._z2)
-
-    def evaluate(self, t: float) -> Vec3:
-        k = self._k
-        dt = self._dt
-        if abs(t - k * dt) > 0.5 * dt:
-            raise RuntimeError(
-                f"turbulence sampled at t={t!r}, expected step {k} (t={k * dt!r}): "
-                "Disturbances.sample must be called once per physics step, in order"
-            )
-        # Output of step k from the current state, then advance the state to step k + 1.
+    def _stepper(
+        self, u: float, y1: float, y2: float, z1: float, z2: float
+    ) -> tuple[Callable[[float], Vec3], Callable[[], Vec3]]:
+        """``evaluate`` and ``velocity`` over the filter state ``u, y1, y2, z1, z2`` (and the step
+        count and noise block), held as closure cells rather than attributes: the per-step
+        arithmetic is the same in the same order, for half the cost of ``self`` lookups."""
+        dt, rng, block, start, end = self._dt, self._rng, self.BLOCK, self._start, self._end
+        phi_u, q_u = self._phi_u, self._q_u
         ey, ey_dt, ly11, ly21, ly22, cy1, cy2 = self._lat[0]
         ez, ez_dt, lz11, lz21, lz22, cz1, cz2 = self._lat[1]
-        u, y1, y2, z1, z2 = self._u, self._y1, self._y2, self._z1, self._z2
-        vel_y = cy1 * y1 + cy2 * y2
-        vel_z = cz1 * z1 + cz2 * z2
-        row = self._row
-        if row == len(self._noise):
-            self._noise = self._rng.standard_normal((self.BLOCK, 5)).tolist()
-            row = 0
-        n0, n1, n2, n3, n4 = self._noise[row]
-        self._row = row + 1
-        self._k = k + 1
-        self._u = self._phi_u * u + self._q_u * n0
-        self._y1 = ey * y1 + ey_dt * y2 + ly11 * n1
-        self._y2 = ey * y2 + ly21 * n1 + ly22 * n2
-        self._z1 = ez * z1 + ez_dt * z2 + lz11 * n3
-        self._z2 = ez * z2 + lz21 * n3 + lz22 * n4
-        if not self._start <= t < self._end:
-            return _ZERO
         cx, cy, cz = self._drag
         mx, my, mz = self._mean_force
-        return (mx + cx * u, my + cy * vel_y, mz + cz * vel_z)
+        half_dt = 0.5 * dt
+        k = 0
+        # the noise of the coming steps, five normals a row: BLOCK rows drawn at a time, as one
+        # flat list (rows in the order drawn; cheaper to build than a list of rows)
+        rows: Iterator[tuple[float, ...]] = iter(())
+        left = 0
+
+        def evaluate(t: float) -> Vec3:
+            nonlocal k, rows, left, u, y1, y2, z1, z2
+            if abs(t - k * dt) > half_dt:
+                raise RuntimeError(
+                    f"turbulence sampled at t={t!r}, expected step {k} (t={k * dt!r}): "
+                    "Disturbances.sample must be called once per physics step, in order"
+                )
+            # Output of step k from the current state, then advance the state to step k + 1.
+            u_k = u
+            vel_y = cy1 * y1 + cy2 * y2
+            vel_z = cz1 * z1 + cz2 * z2
+            if not left:
+                flat = iter(rng.standard_normal(5 * block).tolist())
+                rows = zip(flat, flat, flat, flat, flat, strict=True)
+                left = block
+            n0, n1, n2, n3, n4 = next(rows)
+            left -= 1
+            k += 1
+            u = phi_u * u + q_u * n0
+            y1, y2 = ey * y1 + ey_dt * y2 + ly11 * n1, ey * y2 + ly21 * n1 + ly22 * n2
+            z1, z2 = ez * z1 + ez_dt * z2 + lz11 * n3, ez * z2 + lz21 * n3 + lz22 * n4
+            if not start <= t < end:
+                return _ZERO
+            return (mx + cx * u_k, my + cy * vel_y, mz + cz * vel_z)
+
+        def velocity() -> Vec3:
+            """The turbulence velocity (u, v, w) of the current step [m/s] (without mean wind)."""
+            return (u, cy1 * y1 + cy2 * y2, cz1 * z1 + cz2 * z2)
+
+        return evaluate, velocity
 
     def describe(self) -> str:
         return f"Dryden turbulence sigma={self._sigma} on [{self._start:g}, {self._end:g})"
