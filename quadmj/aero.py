@@ -309,13 +309,33 @@ def _prod(*factors: float | str) -> str | None:
     return " * ".join(repr(f) if isinstance(f, float) else f for f in factors)
 
 
-def _chain(first: str | None, *terms: tuple[str, str | None]) -> str | None:
-    """``first +- t1 +- t2 ...`` (left to right) without the zero (None) parts; None if all are."""
+def _neg_prod(*factors: float | str) -> str | None:
+    """``-(a * b * ...)`` with the sign taken into the first constant factor instead of a
+    negation of its own: flipping one factor's sign flips the product's exactly (the sign of
+    a product is that of its factors; its magnitude does not depend on them), zeros included."""
+    for k, f in enumerate(factors):
+        if isinstance(f, float):
+            return _prod(*factors[:k], -f, *factors[k + 1 :])
+    body = _prod(*factors)
+    return None if body is None else f"-({body})"
+
+
+Term = tuple[float | str, ...] | None
+"""A product's factors, or None for a term that is not there."""
+
+
+def _chain(first: str | None, *terms: tuple[str, Term]) -> str | None:
+    """``first +- t1 +- t2 ...`` (left to right, each ``t`` the product of its factors) without
+    the zero parts; None if all are. A leading ``-t`` is written as :func:`_neg_prod`."""
     out = first
-    for sign, t in terms:
+    for sign, factors in terms:
+        if factors is None:
+            continue
+        t = _prod(*factors)
         if t is None:
             continue
-        out = (t if sign == "+" else f"-({t})") if out is None else f"{out} {sign} {t}"
+        lead = t if sign == "+" else _neg_prod(*factors)
+        out = lead if out is None else f"{out} {sign} {t}"
     return out
 
 
@@ -347,15 +367,27 @@ def _wrench_lines(p: AeroParams, rotor_positions: Sequence[Vec3]) -> list[str]:
     ]
     sums: dict[str, list[str]] = {k: [] for k in ("fx", "fy", "fz", "mx", "my", "mz")}
     need_xy = bool(k_d or k_h or k_f)
+    squared: dict[str, str] = {}
+
+    def square(name: str) -> str:
+        """``name * name``; computed once for the CoM's airspeed (the hub airspeed of every
+        rotor on that axis), whose square the lift of two rotors shares."""
+        if not name.startswith("va"):
+            return f"{name} * {name}"
+        if name not in squared:
+            squared[name] = f"{name}2"
+            lines.append(f"{name}2 = {name} * {name}")
+        return squared[name]
+
     for i, hub in enumerate(rotor_positions, start=1):
         rx, ry, rz = (float(c) for c in hub)
         s, t = f"s{i}", f"t{i}"
         lines.append(f"# rotor {i} at {(rx, ry, rz)}: u = v_a + Omega x r, H, lift, ground effect")
         u: dict[str, str] = {}
         for axis, expr in (
-            ("x", _chain("vax", ("+", _prod("q", rz)), ("-", _prod("r", ry)))),
-            ("y", _chain("vay", ("+", _prod("r", rx)), ("-", _prod("p_", rz)))),
-            ("z", _chain("vaz", ("+", _prod("p_", ry)), ("-", _prod("q", rx)))),
+            ("x", _chain("vax", ("+", ("q", rz)), ("-", ("r", ry)))),
+            ("y", _chain("vay", ("+", ("r", rx)), ("-", ("p_", rz)))),
+            ("z", _chain("vaz", ("+", ("p_", ry)), ("-", ("q", rx)))),
         ):
             assert expr is not None
             if (axis != "z" and not need_xy) or (axis == "z" and not k_z):
@@ -367,11 +399,11 @@ def _wrench_lines(p: AeroParams, rotor_positions: Sequence[Vec3]) -> list[str]:
                 lines.append(f"{name} = {expr}")
                 u[axis] = name
         ux, uy, uz = u.get("x", ""), u.get("y", ""), u.get("z", "")
-        gx = _prod(f"-{s}", k_d, ux) if k_d else None
-        gy = _prod(f"-{s}", k_d, uy) if k_d else None
+        gx = _neg_prod(s, k_d, ux) if k_d else None  # -s k_d u_x
+        gy = _neg_prod(s, k_d, uy) if k_d else None
         gz = _chain(
-            _prod(k_h, f"({ux} * {ux} + {uy} * {uy})") if k_h else None,
-            ("-", _prod(s, k_z, uz) if k_z else None),
+            _prod(k_h, f"({square(ux)} + {square(uy)})") if k_h else None,
+            ("-", (s, k_z, uz) if k_z else None),
         )
         for name, expr in ((f"gx{i}", gx), (f"gy{i}", gy)):
             if expr is not None:
@@ -379,9 +411,7 @@ def _wrench_lines(p: AeroParams, rotor_positions: Sequence[Vec3]) -> list[str]:
         gx = gx and f"gx{i}"
         gy = gy and f"gy{i}"
         if radius:  # Cheeseman & Bennett at the hub's height, capped (ground_effect_ratio)
-            h = _chain(
-                "pz", ("+", _prod("R20", rx)), ("+", _prod("R21", ry)), ("+", _prod("R22", rz))
-            )
+            h = _chain("pz", ("+", ("R20", rx)), ("+", ("R21", ry)), ("+", ("R22", rz)))
             z_min = GROUND_EFFECT_MIN_HEIGHT * radius
             lines.append(f"h = {h}")
             lines.append(f"a = {radius / 4.0!r} / (h if h > {z_min!r} else {z_min!r})")
@@ -398,11 +428,11 @@ def _wrench_lines(p: AeroParams, rotor_positions: Sequence[Vec3]) -> list[str]:
                 sums[key].append(g)
         # r_i x g_i plus the flapping moment, grouped as the general form groups them
         moments = (
-            ("mx", _chain(gz and _prod(ry, gz), ("-", gy and _prod(rz, gy)),
-                          ("-", _prod(k_f, s, uy) if k_f else None))),
-            ("my", _chain(gx and _prod(rz, gx), ("-", gz and _prod(rx, gz)),
-                          ("+", _prod(k_f, s, ux) if k_f else None))),
-            ("mz", _chain(gy and _prod(rx, gy), ("-", gx and _prod(ry, gx)))),
+            ("mx", _chain(gz and _prod(ry, gz), ("-", gy and (rz, gy)),
+                          ("-", (k_f, s, uy) if k_f else None))),
+            ("my", _chain(gx and _prod(rz, gx), ("-", gz and (rx, gz)),
+                          ("+", (k_f, s, ux) if k_f else None))),
+            ("mz", _chain(gy and _prod(rx, gy), ("-", gx and (ry, gx)))),
         )  # fmt: skip
         for key, m in moments:
             if m is not None:
