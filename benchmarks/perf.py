@@ -23,8 +23,9 @@ warm-up), on the scenario given (default ``scenarios/hover_yaw.yaml``, RK4 at 1 
      alone: buffering, bookkeeping, termination checks, and the parts running slower together
      than alone (shared caches);
   i. the air (issue 21): the loop with every aerodynamic term on (the Hummingbird hovering in a
-     5 m/s Dryden wind) against the same loop with ``plant.aerodynamics=off``, alternately, in
-     process CPU time; target at most 1.15x;
+     steady 5 m/s wind) against the same loop with ``plant.aerodynamics=off``, and the same in a
+     5 m/s Dryden wind (whose generator the air-off loop does not run), 40 alternations of 4 s
+     loops, in process CPU time; target at most 1.15x for the first;
   h. the headline ratios, interleaved: the bare step (a), the closed loop alone (g, loop only,
      no episode kept) and the closed loop with recording (the CLI's path after its imports: the
      ``.rrd`` streamed during the run, the metrics written, both renamed into place; the model
@@ -523,52 +524,86 @@ def interleaved(sc, model: mujoco.MjModel, alternations: int, tmp: Path) -> dict
 
 AIR_OVERRIDES = (
     "plant.vehicle=hummingbird",
+    "disturbances.wind=[{type: constant, value: [5.0, 0.0, 0.0]}]",
+)
+"""(i): the scenario on the Hummingbird, hovering in a steady 5 m/s wind (every air term of its
+MJCF on: the airspeed is never zero), against the same with ``plant.aerodynamics=off``."""
+
+AIR_TURBULENT_OVERRIDES = (
+    "plant.vehicle=hummingbird",
     "disturbances.wind=[{type: turbulence, sigma: [1.0, 1.0, 0.5], length_scale: [50, 50, 20], "
     "airspeed: 5.0, mean_wind: [5.0, 0.0, 0.0]}]",
 )
-"""(i): the scenario on the Hummingbird, hovering in a 5 m/s Dryden wind (every air term of
-its MJCF on), against the same with ``plant.aerodynamics=off``."""
+"""(i), second comparison: the same in a 5 m/s Dryden wind. The loop with the air off samples
+no wind (it would have no effect), so this ratio also charges the turbulence generator and the
+gustier flight to the air."""
+
+
+AIR_DURATION_S = 4.0
+"""Length of each loop of (i) [s]: many short alternations pair loops that ran within a second
+of each other, so that a load that comes and goes over seconds hits both sides of a ratio (with
+7 whole 40 s runs the ratios spread from 0.87 to 1.39 on the project's shared machine; with 40
+of 4 s their quartiles spread by 0.1)."""
+
+AIR_ALTERNATIONS = 40
+"""Alternations of (i) (``--quick``: 3)."""
 
 
 def air_cost(scenario_path: Path, quick: bool, alternations: int) -> dict[str, Any]:
     """(i) The closed loop with every aerodynamic term on, against the same loop with the air
     off, alternately in this process (loop only, process CPU time): median ratio and spread.
 
-    Also the paper's scenario's loop against the bare step in the same alternations, so that
-    its ratio (the air code's cost to a vehicle without air: one ``is None`` test per step) is
-    seen beside it.
+    Three loops per alternation, back to back: the air on in a steady wind
+    (:data:`AIR_OVERRIDES`), the air off, the air on in Dryden turbulence
+    (:data:`AIR_TURBULENT_OVERRIDES`). ``ratio`` is the first against the second (the air
+    model's own cost: the issue's target), ``ratio_turbulent`` the third against the second.
+    Each also gives the ratio of the per-loop minima (``min_ratio``): a loaded machine only adds
+    time, so the least-disturbed loop of each kind is the closest to its cost.
     """
     from quadmj.simulate import compile_models
 
-    extra = [f"duration={QUICK_DURATION_S}"] if quick else []
-    on = load_scenario(scenario_path, [*AIR_OVERRIDES, *extra])
-    off = load_scenario(scenario_path, [*AIR_OVERRIDES, *extra, "plant.aerodynamics=off"])
+    extra = [f"duration={QUICK_DURATION_S if quick else AIR_DURATION_S}"]
+    loops = {
+        "air_on_cpu": load_scenario(scenario_path, [*AIR_OVERRIDES, *extra]),
+        "air_off_cpu": load_scenario(
+            scenario_path, [*AIR_OVERRIDES, *extra, "plant.aerodynamics=off"]
+        ),
+        "air_on_turbulent_cpu": load_scenario(scenario_path, [*AIR_TURBULENT_OVERRIDES, *extra]),
+    }
     models: dict[Any, Any] = {}
-    for sc in (on, off):
+    for sc in loops.values():
         compile_models(sc, models)
-    samples: dict[str, list[float]] = {"air_on_cpu": [], "air_off_cpu": []}
+    samples: dict[str, list[float]] = {name: [] for name in loops}
     for k in range(1 + alternations):
-        for name, sc in (("air_on_cpu", on), ("air_off_cpu", off)):
+        for name, sc in loops.items():
             gc.collect()
             with _cpu_clock():
                 result = run(sc, progress=False, keep_episode=False, models=models)
             steps = round(result.metrics["simulated_time_s"] / sc.timestep)
-            if k:
+            if k:  # the first alternation warms up
                 samples[name].append(result.wall_s / steps * 1e6)
-    r = [a / b for a, b in zip(samples["air_on_cpu"], samples["air_off_cpu"], strict=True)]
-    med = statistics.median(r)
-    return {
-        "alternations": alternations,
-        "scenario_overrides": list(AIR_OVERRIDES),
-        "us": {k: [round(x, 4) for x in v] for k, v in samples.items()},
-        "us_median": {k: statistics.median(v) for k, v in samples.items()},
-        "ratio": {
+
+    def ratio(num: str) -> dict[str, Any]:
+        r = [a / b for a, b in zip(samples[num], samples["air_off_cpu"], strict=True)]
+        med = statistics.median(r)
+        return {
             "median": med,
             "min": min(r),
             "max": max(r),
             "spread_pct": 100.0 * (max(r) - min(r)) / med,
+            "quartiles": statistics.quantiles(r, n=4),
             "per_alternation": [round(x, 4) for x in r],
-        },
+            "min_ratio": min(samples[num]) / min(samples["air_off_cpu"]),
+        }
+
+    return {
+        "alternations": alternations,
+        "scenario_overrides": list(AIR_OVERRIDES),
+        "turbulent_overrides": list(AIR_TURBULENT_OVERRIDES),
+        "us": {k: [round(x, 4) for x in v] for k, v in samples.items()},
+        "us_median": {k: statistics.median(v) for k, v in samples.items()},
+        "ratio": ratio("air_on_cpu"),
+        "ratio_turbulent": ratio("air_on_turbulent_cpu"),
         "limit_ratio": AIR_TARGET_RATIO,
     }
 
@@ -662,7 +697,7 @@ def measure_all(
             "bare_mj_forward": bare_forward(model, n_micro, reps),
         }
         inter = interleaved(sc, model, alternations or (3 if quick else 7), tmp)
-        air = air_cost(scenario_path, quick, alternations or (3 if quick else 7))
+        air = air_cost(scenario_path, quick, 3 if quick else AIR_ALTERNATIONS)
     # What the loop spends beyond the parts (b)-(e) timed on their own: row buffering,
     # termination checks, tick bookkeeping, the loop itself, and the parts running slower in the
     # loop than alone (caches shared with MuJoCo and with each other).
@@ -803,13 +838,21 @@ def report(res: dict[str, Any]) -> str:
         )
     )
     a = res["air"]
-    ar = a["ratio"]
-    lines.append(
-        f"(i) air, {a['alternations']} alternations (Hummingbird in a 5 m/s Dryden wind): loop "
-        f"with every aerodynamic term / air off, CPU = {ar['median']:.3f} (median; min "
-        f"{ar['min']:.3f}, max {ar['max']:.3f}); {a['us_median']['air_on_cpu']:.2f} / "
-        f"{a['us_median']['air_off_cpu']:.2f} us/step (target <= {a['limit_ratio']:g} x)"
-    )
+    air_us = a["us_median"]
+    for key, label, num in (
+        ("ratio", "steady 5 m/s wind", "air_on_cpu"),
+        ("ratio_turbulent", "5 m/s Dryden wind, its generator charged to the air",
+         "air_on_turbulent_cpu"),
+    ):  # fmt: skip
+        ar = a[key]
+        lines.append(
+            f"(i) air, {a['alternations']} alternations, Hummingbird in a {label}: loop with "
+            f"every aerodynamic term / air off, CPU = {ar['median']:.3f} (median; quartiles "
+            f"{ar['quartiles'][0]:.3f}-{ar['quartiles'][2]:.3f}; of the fastest loops "
+            f"{ar['min_ratio']:.3f}); "
+            f"{air_us[num]:.2f} / {air_us['air_off_cpu']:.2f} us/step"
+            + (f" (target <= {a['limit_ratio']:g} x)" if key == "ratio" else "")
+        )
     tgt = res["target"]
     lines.append(
         f"closed loop with recording = {tgt['closed_loop_with_recording_ratio_wall']:.2f} x the "
