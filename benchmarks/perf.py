@@ -23,9 +23,10 @@ warm-up), on the scenario given (default ``scenarios/hover_yaw.yaml``, RK4 at 1 
      alone: buffering, bookkeeping, termination checks, and the parts running slower together
      than alone (shared caches);
   i. the air (issue 21): the loop with every aerodynamic term on (the Hummingbird hovering in a
-     steady 5 m/s wind) against the same loop with ``plant.aerodynamics=off``, and the same in a
-     5 m/s Dryden wind (whose generator the air-off loop does not run), 40 alternations of 4 s
-     loops, in process CPU time; target at most 1.15x for the first;
+     steady 5 m/s wind) against the same loop with ``plant.aerodynamics=off`` and the wind's
+     steady force as a disturbance (the same tilted hover; target at most 1.15x), against the
+     level air-off hover, and the same in a 5 m/s Dryden wind; 40 alternations of 4 s loops, in
+     process CPU time (:func:`air_cost`);
   h. the headline ratios, interleaved: the bare step (a), the closed loop alone (g, loop only,
      no episode kept) and the closed loop with recording (the CLI's path after its imports: the
      ``.rrd`` streamed during the run, the metrics written, both renamed into place; the model
@@ -534,40 +535,66 @@ AIR_TURBULENT_OVERRIDES = (
     "disturbances.wind=[{type: turbulence, sigma: [1.0, 1.0, 0.5], length_scale: [50, 50, 20], "
     "airspeed: 5.0, mean_wind: [5.0, 0.0, 0.0]}]",
 )
-"""(i), second comparison: the same in a 5 m/s Dryden wind. The loop with the air off samples
-no wind (it would have no effect), so this ratio also charges the turbulence generator and the
-gustier flight to the air."""
-
+"""(i), last comparison: the same in a 5 m/s Dryden wind."""
 
 AIR_DURATION_S = 4.0
 """Length of each loop of (i) [s]: many short alternations pair loops that ran within a second
 of each other, so that a load that comes and goes over seconds hits both sides of a ratio (with
 7 whole 40 s runs the ratios spread from 0.87 to 1.39 on the project's shared machine; with 40
-of 4 s their quartiles spread by 0.1)."""
+of 4 s their quartiles spread by about 0.1)."""
 
 AIR_ALTERNATIONS = 40
 """Alternations of (i) (``--quick``: 3)."""
 
 
+def _mean_world_aero_force(result: Any, after_s: float) -> list[float]:
+    """The mean aerodynamic force in W [N] of a recorded run, over its rows after ``after_s``."""
+    from quadmj.rotations import rotation_from_quat
+
+    s = result.episode.series
+    first = round(after_s / result.scenario.timestep)
+    f = np.zeros(3)
+    rows = range(first, s["aero/force"].shape[0])
+    for k in rows:
+        r = np.array(rotation_from_quat(s["truth/quaternion"][k].tolist()))
+        f += r @ s["aero/force"][k]
+    return (f / len(rows)).tolist()
+
+
 def air_cost(scenario_path: Path, quick: bool, alternations: int) -> dict[str, Any]:
     """(i) The closed loop with every aerodynamic term on, against the same loop with the air
-    off, alternately in this process (loop only, process CPU time): median ratio and spread.
+    off, alternately in this process (loop only, process CPU time): median ratios and quartiles.
 
-    Three loops per alternation, back to back: the air on in a steady wind
-    (:data:`AIR_OVERRIDES`), the air off, the air on in Dryden turbulence
-    (:data:`AIR_TURBULENT_OVERRIDES`). ``ratio`` is the first against the second (the air
-    model's own cost: the issue's target), ``ratio_turbulent`` the third against the second.
-    Each also gives the ratio of the per-loop minima (``min_ratio``): a loaded machine only adds
-    time, so the least-disturbed loop of each kind is the closest to its cost.
+    Four loops per alternation, back to back:
+
+    * ``air_on``: the air on in a steady wind (:data:`AIR_OVERRIDES`);
+    * ``air_off_force``: the air off, with the steady force that wind exerts (the mean
+      aerodynamic force in W of a first air-on run, over its second half) as a constant force
+      disturbance: the same tilted hover, without the air model;
+    * ``air_off``: the air off, nothing else (hover_yaw then never tilts the vehicle);
+    * ``air_on_turbulent``: the air on in Dryden turbulence (:data:`AIR_TURBULENT_OVERRIDES`).
+
+    ``ratio`` (the issue's target) is air_on against air_off_force: the same flight with and
+    without the air model. ``ratio_level`` is air_on against the level air-off hover, which
+    also charges the cost of flying tilted (the laws' and MuJoCo's trigonometry away from
+    zero; ``tilt_ratio`` is air_off_force against air_off) to the air; ``ratio_turbulent``
+    is the Dryden loop against that level hover (it also charges the wind generator, which the
+    air-off loops do not run). Each gives ``min_ratio`` too, the ratio of the fastest loops.
     """
     from quadmj.simulate import compile_models
 
     extra = [f"duration={QUICK_DURATION_S if quick else AIR_DURATION_S}"]
+    on = load_scenario(scenario_path, [*AIR_OVERRIDES, *extra])
+    off = [*AIR_OVERRIDES, *extra, "plant.aerodynamics=off"]
+    probe = run(on, progress=False, keep_episode=True)
+    force = _mean_world_aero_force(probe, 0.5 * probe.metrics["simulated_time_s"])
+    steady = "[" + ", ".join(repr(round(c, 6)) for c in force) + "]"
     loops = {
-        "air_on_cpu": load_scenario(scenario_path, [*AIR_OVERRIDES, *extra]),
-        "air_off_cpu": load_scenario(
-            scenario_path, [*AIR_OVERRIDES, *extra, "plant.aerodynamics=off"]
+        "air_on_cpu": on,
+        "air_off_force_cpu": load_scenario(
+            scenario_path, [*off, f"disturbances.force=[{{type: constant, value: {steady}}}]"]
         ),
+        "air_off_cpu": load_scenario(scenario_path, off),
         "air_on_turbulent_cpu": load_scenario(scenario_path, [*AIR_TURBULENT_OVERRIDES, *extra]),
     }
     models: dict[Any, Any] = {}
@@ -583,27 +610,30 @@ def air_cost(scenario_path: Path, quick: bool, alternations: int) -> dict[str, A
             if k:  # the first alternation warms up
                 samples[name].append(result.wall_s / steps * 1e6)
 
-    def ratio(num: str) -> dict[str, Any]:
-        r = [a / b for a, b in zip(samples[num], samples["air_off_cpu"], strict=True)]
+    def ratio(num: str, den: str) -> dict[str, Any]:
+        r = [a / b for a, b in zip(samples[num], samples[den], strict=True)]
         med = statistics.median(r)
         return {
             "median": med,
+            "quartiles": statistics.quantiles(r, n=4),
             "min": min(r),
             "max": max(r),
-            "spread_pct": 100.0 * (max(r) - min(r)) / med,
-            "quartiles": statistics.quantiles(r, n=4),
             "per_alternation": [round(x, 4) for x in r],
-            "min_ratio": min(samples[num]) / min(samples["air_off_cpu"]),
+            "min_ratio": min(samples[num]) / min(samples[den]),
         }
 
     return {
         "alternations": alternations,
+        "loop_duration_s": on.duration,
         "scenario_overrides": list(AIR_OVERRIDES),
         "turbulent_overrides": list(AIR_TURBULENT_OVERRIDES),
+        "steady_force_n": force,
         "us": {k: [round(x, 4) for x in v] for k, v in samples.items()},
         "us_median": {k: statistics.median(v) for k, v in samples.items()},
-        "ratio": ratio("air_on_cpu"),
-        "ratio_turbulent": ratio("air_on_turbulent_cpu"),
+        "ratio": ratio("air_on_cpu", "air_off_force_cpu"),
+        "ratio_level": ratio("air_on_cpu", "air_off_cpu"),
+        "tilt_ratio": ratio("air_off_force_cpu", "air_off_cpu"),
+        "ratio_turbulent": ratio("air_on_turbulent_cpu", "air_off_cpu"),
         "limit_ratio": AIR_TARGET_RATIO,
     }
 
@@ -839,18 +869,25 @@ def report(res: dict[str, Any]) -> str:
     )
     a = res["air"]
     air_us = a["us_median"]
-    for key, label, num in (
-        ("ratio", "steady 5 m/s wind", "air_on_cpu"),
-        ("ratio_turbulent", "5 m/s Dryden wind, its generator charged to the air",
-         "air_on_turbulent_cpu"),
+    lines.append(
+        f"(i) air, {a['alternations']} alternations of {a['loop_duration_s']:g} s loops, the "
+        "Hummingbird hovering; loop / loop, CPU, median (quartiles; of the fastest loops):"
+    )
+    fx, fy, fz = a["steady_force_n"]
+    for key, label, num, den in (
+        ("ratio", f"steady 5 m/s wind / air off + its force ({fx:.3f}, {fy:.3f}, {fz:.3f}) N",
+         "air_on_cpu", "air_off_force_cpu"),
+        ("ratio_level", "steady 5 m/s wind / air off, level", "air_on_cpu", "air_off_cpu"),
+        ("tilt_ratio", "air off + the force / air off, level", "air_off_force_cpu",
+         "air_off_cpu"),
+        ("ratio_turbulent", "5 m/s Dryden wind / air off, level", "air_on_turbulent_cpu",
+         "air_off_cpu"),
     ):  # fmt: skip
         ar = a[key]
+        q1, _, q3 = ar["quartiles"]
         lines.append(
-            f"(i) air, {a['alternations']} alternations, Hummingbird in a {label}: loop with "
-            f"every aerodynamic term / air off, CPU = {ar['median']:.3f} (median; quartiles "
-            f"{ar['quartiles'][0]:.3f}-{ar['quartiles'][2]:.3f}; of the fastest loops "
-            f"{ar['min_ratio']:.3f}); "
-            f"{air_us[num]:.2f} / {air_us['air_off_cpu']:.2f} us/step"
+            f"    {label} = {ar['median']:.3f} ({q1:.3f}-{q3:.3f}; {ar['min_ratio']:.3f}); "
+            f"{air_us[num]:.2f} / {air_us[den]:.2f} us/step"
             + (f" (target <= {a['limit_ratio']:g} x)" if key == "ratio" else "")
         )
     tgt = res["target"]
