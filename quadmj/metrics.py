@@ -542,6 +542,32 @@ class _Settling:
         return max(self.out) if self.out else None
 
 
+ONLINE_SERIES: frozenset[str] = frozenset(
+    {
+        "error/position",
+        "truth/quaternion",
+        "truth/euler",
+        "reference/position",
+        "reference/yaw",
+        "controller/attitude_commanded",
+        "controller/barrier_margin",
+        "controller/saturated",
+        "controller/guard",
+        "rotor/saturated",
+        "rotor/speed",
+        "rotor/force",
+        "error/attitude_estimate",
+        "error/tilt_estimate",
+        "error/gyro_bias_estimate",
+    }
+)
+"""Every series :meth:`OnlineMetrics.add` reads (those it finds; the optional ones may be
+absent). A run whose only sink is its online metrics computes no other derived series
+(``quadmj.simulate``: the controller's other derived signals, e.g. the BLF's Lyapunov
+functions, are left out); tests/test_metrics.py holds the metrics of such a run equal to
+those of the full series."""
+
+
 class OnlineMetrics:
     """:func:`compute_metrics`, fed chunk by chunk during a run (memory independent of duration).
 

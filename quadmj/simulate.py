@@ -29,6 +29,7 @@ Only this module and :mod:`quadmj.plant` handle ``MjData``. A controller gets ``
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 import struct
 import sys
@@ -49,7 +50,7 @@ from quadmj.disturbances import build_disturbances
 from quadmj.episode import Episode
 from quadmj.errors import ConfigError, InitialStateError
 from quadmj.estimation import estimate_errors, euler_array
-from quadmj.metrics import OnlineMetrics, evaluate_thresholds
+from quadmj.metrics import ONLINE_SERIES, OnlineMetrics, evaluate_thresholds
 from quadmj.outputs import RunInterrupted
 from quadmj.plant import (
     Plant,
@@ -579,7 +580,9 @@ class _Sinks:
         """Rows ``start .. start + m - 1`` (the buffer's first m rows) to every sink."""
         t0 = time.perf_counter_ns()
         t = np.arange(start, start + m, dtype=float) * self.dt
-        series = _chunk_series(self.setup, self.rows[:m], start)
+        # with no sink but the online metrics, only the series they read (ONLINE_SERIES)
+        only = None if self.outputs else ONLINE_SERIES
+        series = _chunk_series(self.setup, self.rows[:m], start, only)
         self.online.add(start, t, series)
         self.online.add_ticks(self.ticks_ns)
         self.ticks_ns.clear()
@@ -808,10 +811,16 @@ _ROW_LAYOUT = ROW_LAYOUT  # the old names (quadmj.rows holds the layout)
 _ROW_WIDTH = ROW_WIDTH
 
 
-def _chunk_series(setup: Setup, rows: np.ndarray, start: int = 0) -> dict[str, np.ndarray]:
+def _chunk_series(
+    setup: Setup, rows: np.ndarray, start: int = 0, only: frozenset[str] | None = None
+) -> dict[str, np.ndarray]:
     """The episode series of a chunk of the row buffer (n rows of ``ROW_LAYOUT`` + signals),
     derived series included; ``start``: the episode row of the chunk's first row. Row by row,
-    so chunks concatenate to the whole episode's series."""
+    so chunks concatenate to the whole episode's series.
+
+    ``only``: the series a caller reads (e.g. :data:`quadmj.metrics.ONLINE_SERIES`, when the
+    online metrics are a run's only sink): the controller's derived signals (and ``V_p``)
+    outside it are then not computed. Every other series is still there (they cost slices)."""
     plant = setup.plant
     ctrl = setup.controller
     n = rows.shape[0]
@@ -862,37 +871,64 @@ def _chunk_series(setup: Setup, rows: np.ndarray, start: int = 0) -> dict[str, n
         for name, size in ctrl.tick_signals():
             sig[name] = rows[:, c] if size == 1 else rows[:, c : c + size]
             c += size
-        if ctrl.derived_signals:
-            sig.update(_derived_signals(ctrl, sig, n, start, setup.scenario.control_substeps))
+        derived = ctrl.derived_signals
+        if only is not None:
+            derived = tuple(name for name in derived if f"controller/{name}" in only)
+        if derived:
+            sub = setup.scenario.control_substeps
+            sig.update(_derived_signals(ctrl, sig, n, start, sub, derived))
         for name in ctrl.signal_names:
-            s[f"controller/{name}"] = sig[name]
-        if "V_p_potential" in ctrl.signal_names:
+            if name in sig:  # (a derived signal outside ``only`` is left out)
+                s[f"controller/{name}"] = sig[name]
+        if "V_p_potential" in sig:
             # V_p (CONTROL_SPEC 4.4) = kinetic part from ground truth + the controller's potential
             de = s["truth/velocity"] - s["reference/velocity"]
             s["controller/V_p"] = 0.5 * np.sum(de**2, axis=1) + s["controller/V_p_potential"]
     return s
 
 
+@functools.cache
+def _takes_names(cls: type) -> bool:
+    """Whether a controller class's ``derive_signals`` takes the keyword ``names``."""
+    try:
+        return "names" in inspect.signature(cls.derive_signals).parameters
+    except (TypeError, ValueError):
+        return False
+
+
 def _derived_signals(
-    ctrl: Controller, sig: Mapping[str, np.ndarray], n: int, start: int, sub: int
+    ctrl: Controller,
+    sig: Mapping[str, np.ndarray],
+    n: int,
+    start: int,
+    sub: int,
+    names: tuple[str, ...] | None = None,
 ) -> dict[str, np.ndarray]:
-    """The controller's ``derived_signals`` of n rows from its other signals (``derive_signals``).
+    """The controller's ``derived_signals`` (``names``: those of them; None: all) of n rows
+    from its other signals (``derive_signals``, asked for ``names`` where it takes them).
 
     The signals are held between controller ticks (rows ``0, sub, 2 sub, ...``), so with
     ``sub > 1`` only the chunk's first row and its tick rows are derived, then held.
     """
+    wanted = ctrl.derived_signals if names is None else names
+
+    def derive(signals: Mapping[str, np.ndarray]) -> Mapping[str, np.ndarray]:
+        if names is not None and _takes_names(type(ctrl)):
+            return ctrl.derive_signals(signals, names=names)  # type: ignore[call-arg]
+        return ctrl.derive_signals(signals)
+
     if sub > 1 and n > 1:
         first = (-start) % sub
         keep = np.arange(first, n, sub)
         if first:
             keep = np.concatenate([[0], keep])
         hold = np.searchsorted(keep, np.arange(n), side="right") - 1
-        derived = ctrl.derive_signals({k: v[keep] for k, v in sig.items()})
-        out = {k: np.asarray(v)[hold] for k, v in derived.items()}
+        derived = derive({k: v[keep] for k, v in sig.items()})
+        out = {k: np.asarray(v)[hold] for k, v in derived.items() if k in wanted}
     else:
-        out = {k: np.asarray(v) for k, v in ctrl.derive_signals(sig).items()}
+        out = {k: np.asarray(v) for k, v in derive(sig).items() if k in wanted}
     sizes = dict(zip(ctrl.signal_names, ctrl.signal_sizes, strict=True))
-    for name in ctrl.derived_signals:
+    for name in wanted:
         size = sizes[name]
         want = (n,) if size == 1 else (n, size)
         if name not in out or out[name].shape != want:

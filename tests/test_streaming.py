@@ -10,10 +10,18 @@ import numpy as np
 import pytest
 
 from quadmj.episode import Episode
-from quadmj.metrics import TIMING_METRICS, ExactSum, OnlineMetrics, compute_metrics, tick_metrics
+from quadmj.metrics import (
+    ONLINE_SERIES,
+    TIMING_METRICS,
+    ExactSum,
+    OnlineMetrics,
+    compute_metrics,
+    tick_metrics,
+)
 from quadmj.recording import read_recording
+from quadmj.rows import ROW_WIDTH
 from quadmj.scenario import load_scenario
-from quadmj.simulate import build, run
+from quadmj.simulate import _chunk_series, build, run
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -168,6 +176,65 @@ def test_chunk_size_and_keep_episode_change_nothing(tmp_path):
     c, d = run(short), run(short, chunk_rows=1)
     for key, value in c.episode.series.items():
         np.testing.assert_array_equal(value, d.episode[key], err_msg=key)
+
+
+def test_online_series_is_everything_the_online_metrics_read():
+    # fed only the ONLINE_SERIES of a real run's series (a dict without the others: reading one
+    # of them would raise), the online metrics are those of the full series, bit for bit
+    sc = load_scenario(SCENARIOS / "noise_mocap.yaml", ["duration=1.5", "control_period=0.002"])
+    r = run(sc)
+    setup = build(sc)
+    ep = r.episode
+    assert set(ep.series) | {"controller/attitude_commanded", "controller/guard"} >= ONLINE_SERIES
+    got = {}
+    for keys in (set(ep.series), ONLINE_SERIES):
+        acc = OnlineMetrics(
+            setup.trajectory.path.step_times,
+            setup.trajectory.yaw_law.step_times,
+            sc.control_substeps,
+            ep.meta["hover_force_n"],
+        )
+        for a in range(0, len(ep), 400):
+            acc.add(
+                a, ep.t[a : a + 400], {k: v[a : a + 400] for k, v in ep.series.items() if k in keys}
+            )
+        got[len(keys)] = acc.result(len(ep) * sc.timestep)
+    full, only = got.values()
+    assert not _same(full, only)
+
+
+@pytest.mark.parametrize("period", [None, 0.003])
+def test_a_run_scored_only_online_computes_less_and_scores_the_same(period):
+    # no episode, no recording, no sink: the run derives only what its metrics read (the BLF's
+    # barrier margins, not its Lyapunov functions), and its metrics are bit for bit those of the
+    # run that derives everything; control_period: the derived signals of tick rows, held
+    extra = [] if period is None else [f"control_period={period}"]
+    sc = load_scenario(SCENARIOS / "noise_mocap.yaml", ["duration=2.2", *extra])
+    full = run(sc, chunk_rows=700)
+    lean = run(sc, chunk_rows=700, keep_episode=False)
+    strip = lambda m: {k: v for k, v in m.items() if k not in TIMING_METRICS}  # noqa: E731
+    assert not _same(strip(full.metrics), strip(lean.metrics))
+    assert "controller/V_att" in full.episode.series
+    setup = build(sc)
+    width = ROW_WIDTH + sum(size for _, size in setup.controller.tick_signals())
+    series = _chunk_series(setup, np.zeros((5, width)), 0, ONLINE_SERIES)
+    assert "controller/barrier_margin" in series
+    assert not {"controller/V_att", "controller/V_p_potential", "controller/V_p"} & set(series)
+
+
+def test_derive_signals_names_gives_the_same_arrays():
+    sc = load_scenario(SCENARIOS / "noise_mocap.yaml", ["duration=0.5"])
+    ctrl = build(sc).controller
+    rng = np.random.default_rng(3)
+    sig = {
+        name: rng.standard_normal((300,) if size == 1 else (300, size)) * 0.1
+        for name, size in ctrl.tick_signals()
+    }
+    every = ctrl.derive_signals(sig)
+    for name in ctrl.derived_signals:
+        one = ctrl.derive_signals(sig, names=(name,))
+        assert set(one) == {name}
+        np.testing.assert_array_equal(one[name], every[name])
 
 
 # --- the recording written during the run -------------------------------------------------------

@@ -377,6 +377,10 @@ class Controller:
           name -> array of the same shape convention, for each name in :attr:`derived_signals`.
           Row by row: a row's value may depend on that row's signals only (the run splits an
           episode into chunks anywhere, and may pass only the rows of controller ticks).
+
+        An override may take a keyword ``names`` (a tuple of :attr:`derived_signals`): the run
+        then passes the ones it needs (e.g. only those the online metrics read, when nothing
+        records the run), and the others need not be computed.
         """
         if self.derived_signals:
             raise NotImplementedError(f"{type(self).__name__} declares derived_signals")

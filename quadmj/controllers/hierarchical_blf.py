@@ -36,7 +36,7 @@ spec, and why:
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -527,8 +527,11 @@ class HierarchicalBLF(Controller):
     def signals(self) -> tuple[float, ...]:
         return self._signals
 
-    def derive_signals(self, signals: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """V_p_potential (4.4 / 4.5), V_att (5.7) and the barrier margins of a chunk of ticks.
+    def derive_signals(
+        self, signals: Mapping[str, np.ndarray], names: Sequence[str] | None = None
+    ) -> dict[str, np.ndarray]:
+        """V_p_potential (4.4 / 4.5), V_att (5.7) and the barrier margins of a chunk of ticks
+        (``names``: only those; None: all three).
 
         From the tick's position error e, filter output v, attitude error and rate error, with
         the expressions the scalar code uses (:meth:`_U`'s potential, :func:`log_cosh`), element
@@ -536,8 +539,22 @@ class HierarchicalBLF(Controller):
         and log mapped over the rows (numpy's differ from them in the last bit, and the
         potential's |x| + ln(1 + e^(-2|x|)) - ln 2 cancels near 0: an ulp there is visible).
         """
-        e, v = signals["position_error"], signals["v"]
-        e_att, oe = signals["attitude_error"], signals["rate_error"]
+        want = self.derived_signals if names is None else names
+        e_att = signals["attitude_error"]
+        e_phi, e_theta, e_psi = e_att[:, 0], e_att[:, 1], e_att[:, 2]
+        out: dict[str, np.ndarray] = {}
+        if "V_p_potential" in want:
+            out["V_p_potential"] = self._potential(signals["position_error"], signals["v"])
+        if "V_att" in want:
+            out["V_att"] = self._v_att(e_phi, e_theta, e_psi, signals["rate_error"])
+        if "barrier_margin" in want:
+            out["barrier_margin"] = np.column_stack(
+                [1.0 - np.abs(e_phi) / self._kb_phi, 1.0 - np.abs(e_theta) / self._kb_theta]
+            )
+        return out
+
+    def _potential(self, e: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """V_p_potential of :meth:`derive_signals` (rows of e and v)."""
         kp, kd, kd_b = self._kp, self._kd, self._kd_B
         # the arguments of the six log_cosh (x, y, z of e, then of v) and their weights
         if self._xy_levels:
@@ -555,7 +572,12 @@ class HierarchicalBLF(Controller):
         pot_x = we[0] * lc[0] + wv[0] * lc[3]
         pot_y = we[1] * lc[1] + wv[1] * lc[4]
         pot_z = we[2] * lc[2] + wv[2] * lc[5]
-        e_phi, e_theta, e_psi = e_att[:, 0], e_att[:, 1], e_att[:, 2]
+        return pot_x + pot_y + pot_z
+
+    def _v_att(
+        self, e_phi: np.ndarray, e_theta: np.ndarray, e_psi: np.ndarray, oe: np.ndarray
+    ) -> np.ndarray:
+        """V_att of :meth:`derive_signals` (rows of the attitude and rate errors)."""
         kbp2, kbt2 = self._kbp2, self._kbt2
         dp, dt_ = kbp2 - e_phi * e_phi, kbt2 - e_theta * e_theta
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -565,16 +587,12 @@ class HierarchicalBLF(Controller):
         ix, iy, iz = self._I
         oe_p, oe_q, oe_r = oe[:, 0], oe[:, 1], oe[:, 2]
         w1 = self._w1  # V_att = w1 V1 + 0.5 Omega_e' I Omega_e ((w1 * 0.5) is 0.5 for w1 = 1)
-        v_att = (
+        return (
             w1 * 0.5 * e_psi * e_psi
             + w1 * 0.5 * lp_
             + (w1 * 0.5 * lt_)
             + 0.5 * (ix * oe_p * oe_p + iy * oe_q * oe_q + iz * oe_r * oe_r)
         )
-        margin = np.column_stack(
-            [1.0 - np.abs(e_phi) / self._kb_phi, 1.0 - np.abs(e_theta) / self._kb_theta]
-        )
-        return {"V_p_potential": pot_x + pot_y + pot_z, "V_att": v_att, "barrier_margin": margin}
 
     def barrier_crossed(self) -> bool:
         return self._crossed
