@@ -50,36 +50,40 @@ def _where_max(s: np.ndarray, x: Any) -> np.ndarray:
     return np.where(x > s, x, s)  # Python's max(s, x)
 
 
-def _max_scale_rows(base, dirn, f_min, f_max) -> np.ndarray:
-    """:func:`quadmj.allocation._max_scale` of each row."""
+def _max_scale_rows(base: np.ndarray, dirn: np.ndarray, f_min, f_max) -> np.ndarray:
+    """:func:`quadmj.allocation._max_scale` of each row: ``base``, ``dirn`` (4, n), a rotor a
+    row of four. Each rotor's bound is computed for all four at once; the running minimum then
+    takes them in the scalar law's order (``min`` keeps its first argument on a tie, and the
+    sign of a zero can depend on the order), a rotor with ``dirn`` 0 offering +inf (no bound)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = (f_max - base) / dirn
+        down = (f_min - base) / dirn
+    bound = np.where(dirn > 0.0, up, np.where(dirn < 0.0, down, np.inf))
     s = np.ones_like(f_min)
-    for a, b in zip(base, dirn, strict=True):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            up = (f_max - a) / b
-            down = (f_min - a) / b
-        s = np.where(b > 0.0, _where_min(s, up), np.where(b < 0.0, _where_min(s, down), s))
+    for c in bound:
+        s = _where_min(s, c)
     return _where_max(s, 0.0)
 
 
 def allocate_saturated_rows(thrust, tau_x, tau_y, tau_z, arm, kappa, f_min, f_max) -> np.ndarray:
     """:func:`quadmj.allocation.allocate` of rows that do not fit (its priority branch: thrust,
     then roll/pitch, then yaw), (n,) arrays in, (n, 4) forces out, bit for bit the scalar law
-    for finite inputs (the caller sends the others to the scalar law)."""
+    for finite inputs (the caller sends the others to the scalar law). The four rotors are the
+    rows of (4, n) arrays, so that each operation is one numpy call for all of them."""
     a = 0.25 * thrust
     fx = tau_x / (2.0 * arm)
     fy = tau_y / (2.0 * arm)
     fz = tau_z / (4.0 * kappa)
     a = _where_min(_where_max(a, f_min), f_max)
-    xy = (-fx, fy, fx, -fy)
-    z = (fz, -fz, fz, -fz)
-    base = tuple(a + d for d in xy)
-    lo = _where_min(_where_min(_where_min(base[0], base[1]), base[2]), base[3])
-    hi = _where_max(_where_max(_where_max(base[0], base[1]), base[2]), base[3])
-    fit = (lo >= f_min) & (hi <= f_max)
+    xy = np.stack([-fx, fy, fx, -fy])
+    z = np.stack([fz, -fz, fz, -fz])
+    base = a + xy
+    # (the bounds' comparisons do not depend on which of two equal extremes is kept)
+    fit = (base.min(axis=0) >= f_min) & (base.max(axis=0) <= f_max)
     s_z = _max_scale_rows(base, z, f_min, f_max)
-    s_xy = _max_scale_rows((a, a, a, a), xy, f_min, f_max)
-    f = [np.where(fit, b + s_z * d, a + s_xy * e) for b, d, e in zip(base, z, xy, strict=True)]
-    return np.column_stack([_where_min(_where_max(x, f_min), f_max) for x in f])
+    s_xy = _max_scale_rows(np.broadcast_to(a, xy.shape), xy, f_min, f_max)
+    f = np.where(fit, base + s_z * z, a + s_xy * xy)
+    return _where_min(_where_max(f, f_min), f_max).T
 
 
 # --------------------------------------------------------------------------------------------

@@ -361,8 +361,8 @@ def test_the_array_priority_allocation_is_the_scalar_law_bit_for_bit():
     rng = np.random.default_rng(7)
     n = 4000
     arm, kappa, f_min, f_max = 0.25, 0.016, 0.0, 8.0
-    thrust = rng.uniform(-5.0, 40.0, n)
-    tau = rng.normal(0.0, 1.5, (n, 3)) * rng.choice([0.0, 0.01, 1.0], (n, 3))
+    thrust = rng.uniform(-5.0, 40.0, n) * rng.choice([1.0, 1.0, 0.0, -0.0], n)
+    tau = rng.normal(0.0, 1.5, (n, 3)) * rng.choice([0.0, -0.0, 0.01, 1.0], (n, 3))
     forces = allocate_saturated_rows(
         thrust,
         tau[:, 0],
@@ -375,7 +375,8 @@ def test_the_array_priority_allocation_is_the_scalar_law_bit_for_bit():
         want, _, saturated = allocate(float(thrust[k]), *tau[k].tolist(), arm, kappa, f_min, f_max)
         if not saturated:  # the twin is for rows that do not fit (the caller checks)
             continue
-        assert forces[k].tolist() == list(want), k
+        # repr: bit for bit, the sign of a zero included
+        assert [repr(x) for x in forces[k].tolist()] == [repr(x) for x in want], k
         checked += 1
     assert checked > n // 4, checked
 
