@@ -428,11 +428,11 @@ def _wrench_lines(p: AeroParams, rotor_positions: Sequence[Vec3]) -> list[str]:
                 sums[key].append(g)
         # r_i x g_i plus the flapping moment, grouped as the general form groups them
         moments = (
-            ("mx", _chain(gz and _prod(ry, gz), ("-", gy and (rz, gy)),
+            ("mx", _chain(gz and _prod(ry, gz), ("-", (rz, gy) if gy else None),
                           ("-", (k_f, s, uy) if k_f else None))),
-            ("my", _chain(gx and _prod(rz, gx), ("-", gz and (rx, gz)),
+            ("my", _chain(gx and _prod(rz, gx), ("-", (rx, gz) if gz else None),
                           ("+", (k_f, s, ux) if k_f else None))),
-            ("mz", _chain(gy and _prod(rx, gy), ("-", gx and (ry, gx)))),
+            ("mz", _chain(gy and _prod(rx, gy), ("-", (ry, gx) if gx else None))),
         )  # fmt: skip
         for key, m in moments:
             if m is not None:

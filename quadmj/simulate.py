@@ -887,13 +887,19 @@ def _chunk_series(
     return s
 
 
-@functools.cache
-def _takes_names(cls: type) -> bool:
-    """Whether a controller class's ``derive_signals`` takes the keyword ``names``."""
-    try:
-        return "names" in inspect.signature(cls.derive_signals).parameters
-    except (TypeError, ValueError):
-        return False
+_TAKES_NAMES: dict[type[Controller], bool] = {}
+
+
+def _takes_names(cls: type[Controller]) -> bool:
+    """Whether a controller class's ``derive_signals`` takes the keyword ``names`` (cached)."""
+    known = _TAKES_NAMES.get(cls)
+    if known is None:
+        try:
+            known = "names" in inspect.signature(cls.derive_signals).parameters
+        except (TypeError, ValueError):
+            known = False
+        _TAKES_NAMES[cls] = known
+    return known
 
 
 def _derived_signals(
