@@ -486,29 +486,9 @@ def test_the_default_batch_is_quadmj_batch_default_batch(monkeypatch):
         resolve_batch(-1)
 
 
-def _spy_batches(monkeypatch) -> dict[str, list[int]]:
-    """Counts the runs of every batch quadmj.batch builds and of every array group."""
-    import quadmj.batch as qb
-
-    seen: dict[str, list[int]] = {"batches": [], "arrays": []}
-    one_batch, array_lockstep = qb._run_one_batch, qb._array_lockstep
-
-    def spy_batch(scenarios, *a, **k):
-        seen["batches"].append(len(scenarios))
-        return one_batch(scenarios, *a, **k)
-
-    def spy_arrays(vehicles, *a, **k):
-        seen["arrays"].append(len(vehicles))
-        return array_lockstep(vehicles, *a, **k)
-
-    monkeypatch.setattr(qb, "_run_one_batch", spy_batch)
-    monkeypatch.setattr(qb, "_array_lockstep", spy_arrays)
-    # the routing minimum down to the array minimum: small, fast groups still batch
-    monkeypatch.setattr(qb, "ROUTE_MIN_GROUP", qb.ARRAY_MIN_GROUP)
-    return seen
-
-
-def test_a_sweep_batches_by_default_and_equals_batch_1_bit_for_bit(tmp_path, monkeypatch):
+def test_a_sweep_batches_by_default_and_equals_batch_1_bit_for_bit(
+    tmp_path, monkeypatch, spy_batches
+):
     import quadmj.batch as qb
     from quadmj.sweep import main as sweep_main
 
@@ -523,7 +503,7 @@ def test_a_sweep_batches_by_default_and_equals_batch_1_bit_for_bit(tmp_path, mon
     one = ["--out", str(tmp_path / "one"), "--batch", "1"]
     assert sweep_main([str(sweep), *one, *common]) in (0, 1)
     monkeypatch.setattr(qb, "DEFAULT_BATCH", n)  # whatever its value: the default is the constant
-    seen = _spy_batches(monkeypatch)
+    seen = spy_batches()
     assert sweep_main([str(sweep), "--out", str(tmp_path / "dflt"), *common]) in (0, 1)
     assert seen == {"batches": [n, n], "arrays": [n, n]}
     assert _table(tmp_path / "dflt") == _table(tmp_path / "one")
@@ -538,7 +518,9 @@ def test_a_sweep_batches_by_default_and_equals_batch_1_bit_for_bit(tmp_path, mon
     assert _table(tmp_path / "ray") == _table(tmp_path / "one")
 
 
-def test_verdicts_over_seeds_batch_and_equal_batch_1_for_any_jobs(tmp_path, monkeypatch):
+def test_verdicts_over_seeds_batch_and_equal_batch_1_for_any_jobs(
+    tmp_path, monkeypatch, spy_batches
+):
     import json
 
     import quadmj.batch as qb
@@ -563,7 +545,7 @@ def test_verdicts_over_seeds_batch_and_equal_batch_1_for_any_jobs(tmp_path, monk
 
     code = run_main([*args, "--out", str(tmp_path / "one"), "--batch", "1"])
     monkeypatch.setattr(qb, "DEFAULT_BATCH", 64)
-    seen = _spy_batches(monkeypatch)
+    seen = spy_batches()
     assert run_main([*args, "--out", str(tmp_path / "dflt")]) == code
     assert seen == {"batches": [n - 1], "arrays": [n - 1]}
     jobs2 = ["--out", str(tmp_path / "jobs2"), "--jobs", "2", "--batch", "20"]

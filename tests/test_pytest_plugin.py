@@ -243,7 +243,7 @@ def test_the_repository_test_command_collects_no_scenarios():
     assert "tests/test_verdicts.py" in proc.stdout
 
 
-def test_quadmj_batch_gives_the_same_verdict_over_seeds(pytester, monkeypatch):
+def test_quadmj_batch_gives_the_same_verdict_over_seeds(pytester, monkeypatch, spy_batches):
     import quadmj.batch as qb
 
     n = qb.ARRAY_MIN_GROUP + 2
@@ -252,16 +252,7 @@ def test_quadmj_batch_gives_the_same_verdict_over_seeds(pytester, monkeypatch):
         f"statistics: {{seeds: {n}, success_rate: 0.5}}\n"
     )
     pytester.makefile(".yaml", noisy=scenario("noisy", "0.01", extra=noisy))
-    arrays: list[int] = []
-    lockstep = qb._array_lockstep
-
-    def spy(vehicles, *a, **k):
-        arrays.append(len(vehicles))
-        return lockstep(vehicles, *a, **k)
-
-    monkeypatch.setattr(qb, "_array_lockstep", spy)
-    # the routing minimum down to the array minimum: small, fast groups still batch
-    monkeypatch.setattr(qb, "ROUTE_MIN_GROUP", qb.ARRAY_MIN_GROUP)
+    arrays = spy_batches()["arrays"]
     from quadmj.metrics import TIMING_METRICS
 
     docs = []

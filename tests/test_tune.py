@@ -484,7 +484,7 @@ def test_stored_tuned_sets_are_bench_columns_made_by_a_bundled_tune():
 # ----------------------------------------------------------------------------------------------
 
 
-def test_the_trial_table_is_the_same_for_any_batch_and_jobs(tmp_path, monkeypatch):
+def test_the_trial_table_is_the_same_for_any_batch_and_jobs(tmp_path, monkeypatch, spy_batches):
     import quadmj.batch as qb
 
     n_seeds = 8  # 4 trials x 8 seeds = 32 runs of one kind per ask-and-tell batch
@@ -503,16 +503,7 @@ def test_the_trial_table_is_the_same_for_any_batch_and_jobs(tmp_path, monkeypatc
         main([str(tune), "--out", str(tmp_path / "one"), "--jobs", "1", "--batch", "1", *common])
         == 0
     )
-    arrays: list[int] = []
-    lockstep = qb._array_lockstep
-
-    def spy(vehicles, *a, **k):
-        arrays.append(len(vehicles))
-        return lockstep(vehicles, *a, **k)
-
-    monkeypatch.setattr(qb, "_array_lockstep", spy)
-    # the routing minimum down to the array minimum: small, fast groups still batch
-    monkeypatch.setattr(qb, "ROUTE_MIN_GROUP", qb.ARRAY_MIN_GROUP)
+    arrays = spy_batches()["arrays"]
     monkeypatch.setattr(qb, "DEFAULT_BATCH", 64)
     assert main([str(tune), "--out", str(tmp_path / "dflt"), "--jobs", "1", *common]) == 0
     assert arrays == [32, 32]  # each ask-and-tell batch's runs advanced together as arrays
