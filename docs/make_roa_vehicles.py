@@ -31,7 +31,7 @@ except ImportError:  # running from a checkout without an install
     sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "docs"))
 
-from make_sweeps import ROA_CLASSES, _plt, _roa_class
+from make_sweeps import ROA_CLASSES, _plt, _roa_class, roa_legend, roa_panel, roa_recovery
 
 from quadmj import sweep as sw
 
@@ -77,10 +77,6 @@ def vehicle_facts(vehicle: str) -> dict[str, Any]:
 
 def figure(rows: list[dict[str, Any]], out: Path) -> dict[str, Any]:
     """``roa_vehicles.png``: one row per vehicle, one column per form; returns the headline."""
-    import numpy as np
-    from matplotlib.colors import ListedColormap
-    from matplotlib.patches import Patch
-
     plt = _plt()
     vehicles = list(dict.fromkeys(r[VK] for r in rows))
     forms = list(dict.fromkeys(r["form"] for r in rows))
@@ -90,32 +86,17 @@ def figure(rows: list[dict[str, Any]], out: Path) -> dict[str, Any]:
     fig, axes = plt.subplots(
         len(vehicles), len(forms), figsize=(4.6 * len(forms), 3.9 * len(vehicles)), squeeze=False
     )
-    cmap = ListedColormap([c for _, c in ROA_CLASSES])
     headline: dict[str, Any] = {}
     for i, vehicle in enumerate(vehicles):
         headline[vehicle] = {}
         for ax, form in zip(axes[i], forms, strict=True):
             sub = [r for r in rows if r[VK] == vehicle and r["form"] == form]
-            z = np.full((len(pitches), len(rolls)), np.nan)
-            for r in sub:
-                z[pitches.index(r[PK]), rolls.index(r[RK])] = _roa_class(r)
-            ax.imshow(
-                z,
-                origin="lower",
-                cmap=cmap,
-                vmin=-0.5,
-                vmax=len(ROA_CLASSES) - 0.5,
-                extent=(rolls[0] - half, rolls[-1] + half, pitches[0] - half, pitches[-1] + half),
-            )
+            roa_panel(ax, sub, RK, PK, rolls, pitches, half)
             ax.set_xlabel("initial roll [rad]", fontsize=8)
             ax.set_ylabel("initial pitch [rad]", fontsize=8)
-            n_ok = sum(r["passed"] for r in sub)
+            recovery = roa_recovery(sub, RK, PK)
+            n_ok = recovery["recovered"]
             ax.set_title(f"{vehicle}, {form} form: {n_ok}/{len(sub)} recovered", fontsize=9)
-
-            def largest(key: str, other: str, rows_: list[dict[str, Any]] = sub) -> float:
-                ok = [r[key] for r in rows_ if r[other] == 0.0 and r["passed"]]
-                return max(ok) if ok else float("nan")
-
             margins = [r["barrier_margin_min"] for r in sub if r["termination"] == "completed"]
             margins = [m for m in margins if m is not None]
             sat = [r["rotor_saturation_fraction"] for r in sub if r["passed"]]
@@ -123,20 +104,12 @@ def figure(rows: list[dict[str, Any]], out: Path) -> dict[str, Any]:
             for r in sub:
                 classes[ROA_CLASSES[_roa_class(r)][0]] += 1
             headline[vehicle][form] = {
-                "recovered": n_ok,
-                "points": len(sub),
-                "max_roll_recovered_at_zero_pitch": largest(RK, PK),
-                "max_pitch_recovered_at_zero_roll": largest(PK, RK),
+                **recovery,
                 "outcomes": classes,
                 "barrier_margin_min_completed": min(margins) if margins else None,
                 "rotor_saturation_max_recovered": max(sat) if sat else None,
             }
-    fig.legend(
-        handles=[Patch(color=c, label=lbl) for lbl, c in ROA_CLASSES],
-        loc="lower center",
-        ncol=len(ROA_CLASSES),
-        fontsize=8,
-    )
+    roa_legend(fig)
     fig.suptitle(
         "hierarchical_blf, each vehicle's default gains, hover in its own air, its rotor limits:"
         " outcome after 10 s",

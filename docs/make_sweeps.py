@@ -84,11 +84,62 @@ def _roa_class(row: dict[str, Any]) -> int:
     return 3
 
 
-def roa_figure(out: Path) -> dict[str, Any]:
+def roa_panel(
+    ax: Any,
+    rows: list[dict[str, Any]],
+    rk: str,
+    pk: str,
+    rolls: list[float],
+    pitches: list[float],
+    half: float,
+) -> None:
+    """One roll x pitch map of the :data:`ROA_CLASSES` of ``rows`` (columns ``rk``, ``pk``) on
+    ``ax``, each cell ``half`` wide either side of its grid point."""
     import numpy as np
     from matplotlib.colors import ListedColormap
+
+    z = np.full((len(pitches), len(rolls)), np.nan)
+    for r in rows:
+        z[pitches.index(r[pk]), rolls.index(r[rk])] = _roa_class(r)
+    ax.imshow(
+        z,
+        origin="lower",
+        cmap=ListedColormap([c for _, c in ROA_CLASSES]),
+        vmin=-0.5,
+        vmax=len(ROA_CLASSES) - 0.5,
+        extent=(rolls[0] - half, rolls[-1] + half, pitches[0] - half, pitches[-1] + half),
+    )
+
+
+def roa_recovery(rows: list[dict[str, Any]], rk: str, pk: str) -> dict[str, Any]:
+    """How many of ``rows`` recovered, and the largest roll (pitch) recovered at zero pitch
+    (roll)."""
+
+    def largest(axis_key: str, other_key: str) -> float:
+        ok = [r[axis_key] for r in rows if r[other_key] == 0.0 and r["passed"]]
+        return max(ok) if ok else float("nan")
+
+    return {
+        "recovered": sum(r["passed"] for r in rows),
+        "points": len(rows),
+        "max_roll_recovered_at_zero_pitch": largest(rk, pk),
+        "max_pitch_recovered_at_zero_roll": largest(pk, rk),
+    }
+
+
+def roa_legend(fig: Any) -> None:
+    """The :data:`ROA_CLASSES` as the figure's legend, along its bottom."""
     from matplotlib.patches import Patch
 
+    fig.legend(
+        handles=[Patch(color=c, label=lbl) for lbl, c in ROA_CLASSES],
+        loc="lower center",
+        ncol=len(ROA_CLASSES),
+        fontsize=8,
+    )
+
+
+def roa_figure(out: Path) -> dict[str, Any]:
     plt = _plt()
     rows = _rows("roa")
     rk, pk = "initial.attitude[0]", "initial.attitude[1]"
@@ -96,47 +147,16 @@ def roa_figure(out: Path) -> dict[str, Any]:
     pitches = sorted({r[pk] for r in rows})
     forms = list(dict.fromkeys(r["form"] for r in rows))
     fig, axes = plt.subplots(1, len(forms), figsize=(5.2 * len(forms), 4.8), squeeze=False)
-    cmap = ListedColormap([c for _, c in ROA_CLASSES])
     headline: dict[str, Any] = {}
     for ax, form in zip(axes[0], forms, strict=True):
-        z = np.full((len(pitches), len(rolls)), np.nan)
         sub = [r for r in rows if r["form"] == form]
-        for r in sub:
-            z[pitches.index(r[pk]), rolls.index(r[rk])] = _roa_class(r)
-        ax.imshow(
-            z,
-            origin="lower",
-            cmap=cmap,
-            vmin=-0.5,
-            vmax=len(ROA_CLASSES) - 0.5,
-            extent=(
-                rolls[0] - 0.025,
-                rolls[-1] + 0.025,
-                pitches[0] - 0.025,
-                pitches[-1] + 0.025,
-            ),
-        )
+        roa_panel(ax, sub, rk, pk, rolls, pitches, 0.025)
         ax.set_xlabel("initial roll [rad]")
         ax.set_ylabel("initial pitch [rad]")
-        n_ok = sum(r["passed"] for r in sub)
+        headline[form] = roa_recovery(sub, rk, pk)
+        n_ok = headline[form]["recovered"]
         ax.set_title(f"{form} form: {n_ok}/{len(sub)} initial attitudes recovered", fontsize=10)
-
-        def largest(axis_key: str, other_key: str, rows_: list[dict[str, Any]] = sub) -> float:
-            ok = [r[axis_key] for r in rows_ if r[other_key] == 0.0 and r["passed"]]
-            return max(ok) if ok else float("nan")
-
-        headline[form] = {
-            "recovered": n_ok,
-            "points": len(sub),
-            "max_roll_recovered_at_zero_pitch": largest(rk, pk),
-            "max_pitch_recovered_at_zero_roll": largest(pk, rk),
-        }
-    fig.legend(
-        handles=[Patch(color=c, label=lbl) for lbl, c in ROA_CLASSES],
-        loc="lower center",
-        ncol=len(ROA_CLASSES),
-        fontsize=8,
-    )
+    roa_legend(fig)
     fig.suptitle(
         "hierarchical_blf (printed gains), hover, real rotor limits: outcome after 10 s",
         fontsize=11,
