@@ -334,8 +334,11 @@ def _chain(first: str | None, *terms: tuple[str, Term]) -> str | None:
         t = _prod(*factors)
         if t is None:
             continue
-        lead = t if sign == "+" else _neg_prod(*factors)
-        out = lead if out is None else f"{out} {sign} {t}"
+        # (a leading minus goes into the product, _neg_prod, not a negation of its own)
+        if out is None:
+            out = t if sign == "+" else _neg_prod(*factors)
+            continue
+        out = f"{out} {sign} {t}"
     return out
 
 

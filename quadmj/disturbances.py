@@ -326,7 +326,6 @@ class Turbulence:
         self._sigma = sigma
         self._drag = drag
         self._mean_force = (drag[0] * mean_wind[0], drag[1] * mean_wind[1], drag[2] * mean_wind[2])
-        self._k = 0
         # x: exact OU step, state = u itself.
         a_u = airspeed / length_scale[0]
         phi = math.exp(-a_u * dt)
