@@ -502,24 +502,29 @@ def interleaved(sc, model: mujoco.MjModel, alternations: int, tmp: Path) -> dict
         for name, value in zip(samples, (bare_w, bare_c, loop_c, rec_w, rec_c), strict=True):
             samples[name].append(value)
 
-    def ratio(num: str, den: str) -> dict[str, Any]:
-        r = [a / b for a, b in zip(samples[num], samples[den], strict=True)]
-        med = statistics.median(r)
-        return {
-            "median": med,
-            "min": min(r),
-            "max": max(r),
-            "spread_pct": 100.0 * (max(r) - min(r)) / med,
-            "per_alternation": [round(x, 4) for x in r],
-        }
-
     return {
         "alternations": alternations,
         "us": {k: [round(x, 4) for x in v] for k, v in samples.items()},
         "us_median": {k: statistics.median(v) for k, v in samples.items()},
-        "loop_cpu": ratio("loop_cpu", "bare_cpu"),
-        "recording_wall": ratio("rec_wall", "bare_wall"),
-        "recording_cpu": ratio("rec_cpu", "bare_cpu"),
+        "loop_cpu": _paired_ratio(samples["loop_cpu"], samples["bare_cpu"]),
+        "recording_wall": _paired_ratio(samples["rec_wall"], samples["bare_wall"]),
+        "recording_cpu": _paired_ratio(samples["rec_cpu"], samples["bare_cpu"]),
+    }
+
+
+def _paired_ratio(num: list[float], den: list[float]) -> dict[str, Any]:
+    """Per-alternation ratios of two timings taken back to back: median, quartiles, min, max,
+    spread, and the ratio of the two fastest (``min_ratio``: load only adds time)."""
+    r = [a / b for a, b in zip(num, den, strict=True)]
+    med = statistics.median(r)
+    return {
+        "median": med,
+        "quartiles": statistics.quantiles(r, n=4) if len(r) > 1 else [r[0]] * 3,
+        "min": min(r),
+        "max": max(r),
+        "spread_pct": 100.0 * (max(r) - min(r)) / med,
+        "per_alternation": [round(x, 4) for x in r],
+        "min_ratio": min(num) / min(den),
     }
 
 
@@ -611,16 +616,7 @@ def air_cost(scenario_path: Path, quick: bool, alternations: int) -> dict[str, A
                 samples[name].append(result.wall_s / steps * 1e6)
 
     def ratio(num: str, den: str) -> dict[str, Any]:
-        r = [a / b for a, b in zip(samples[num], samples[den], strict=True)]
-        med = statistics.median(r)
-        return {
-            "median": med,
-            "quartiles": statistics.quantiles(r, n=4),
-            "min": min(r),
-            "max": max(r),
-            "per_alternation": [round(x, 4) for x in r],
-            "min_ratio": min(samples[num]) / min(samples[den]),
-        }
+        return _paired_ratio(samples[num], samples[den])
 
     return {
         "alternations": alternations,
