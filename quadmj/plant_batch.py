@@ -40,6 +40,148 @@ vehicles in row order, which holds for one thread."""
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _ACC = int(mujoco.mjtStage.mjSTAGE_ACC)
+_NO_CONTACT = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+_PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
+
+CULL_CONTACTS = True
+"""Skip the collision detection of rows that no geom can touch within the step
+(:class:`ContactReach`; the results are the same bit for bit). False: every row runs MuJoCo's
+collision pass every step (for measurements)."""
+
+CULL_SLACK_M = 0.05
+"""Fixed clearance [m] a row keeps, beyond its motion bound, before its collision detection is
+skipped (:class:`ContactReach`)."""
+
+
+class ContactReach:
+    """Where a vehicle's collision detection cannot find a contact, so that skipping it changes
+    nothing (MuJoCo's collision pass that finds no contact leaves the step's arithmetic as with
+    ``mjDSBL_CONTACT``: no contact, no constraint, ``qacc = qacc_smooth``).
+
+    A contact between two geoms needs their distance below the larger of their margins. The
+    vehicle's colliding geoms lie in a sphere of radius ``radius`` (offset, bounding radius and
+    margin of each) about its body origin, whatever its attitude; every geom it can collide
+    with is fixed to the world: a plane (the floor) or a bounding sphere. A row is out of reach
+    when, for each of them, the clearance exceeds :data:`CULL_SLACK_M` plus a bound on how far
+    the origin moves in the step (twice ``|v| dt``, plus ``dt**2`` times a bound on its
+    acceleration from gravity, every actuator at its limit or its command, the applied force,
+    and the spin about the centre of mass). NaN or inf anywhere: not out of reach.
+
+    :meth:`of` returns None where this cannot be shown from the model: another moving body,
+    joints inside the vehicle, flexes, a model whose free-joint position is not the body
+    origin, or an actuator without a bound.
+    """
+
+    def __init__(self, radius, planes, spheres, com, mass, inertia, gear, limit, g, dt) -> None:
+        self.radius = radius  # [m]
+        self.planes = planes  # (P, 4): unit normal, offset (n . x = d on the plane)
+        self.spheres = spheres  # (S, 4): centre, radius (bounding radius + margin)
+        self.com = com  # distance from the body origin to the centre of mass [m]
+        self.mass = mass
+        self.inertia = inertia  # smallest principal inertia [kg m^2]
+        self.gear = gear  # (4,) |force| and |torque| per unit actuator input [N, N m]
+        self.limit = limit  # (4,) largest |input| the actuator accepts, inf: its command
+        self.g = g
+        self.dt = dt
+
+    @classmethod
+    def of(cls, plant: Plant) -> ContactReach | None:
+        m, d = plant.model, plant.data
+        bid = plant.body_id
+        if m.nflex or m.nmocap or m.nu != 4:
+            return None
+        root = m.body_rootid
+        mine = np.flatnonzero(root == root[bid])
+        moving = np.flatnonzero(m.body_weldid != 0)
+        if set(moving.tolist()) - set(mine.tolist()) or int(m.body_jntnum[mine].sum()) != 1:
+            return None  # another moving body, or joints inside the vehicle
+        if not np.array_equal(d.xpos[bid], d.qpos[plant.qpos_adr : plant.qpos_adr + 3]):
+            return None
+        geom_body = m.geom_bodyid
+        own = np.isin(geom_body, mine)
+        collides = (m.geom_contype != 0) | (m.geom_conaffinity != 0)
+        paired = np.zeros(m.ngeom, dtype=bool)
+        partner = np.zeros(m.ngeom, dtype=bool)
+        for g1, g2 in zip(m.pair_geom1.tolist(), m.pair_geom2.tolist(), strict=True):
+            if own[g1] or own[g2]:
+                paired[g1] = paired[g2] = True
+                partner[g2 if own[g1] else g1] = True
+        vg = np.flatnonzero(own & (collides | paired))
+        if vg.size == 0:
+            radius = 0.0
+            others = np.zeros(0, dtype=int)
+        else:
+            off = np.linalg.norm(d.geom_xpos[vg] - d.xpos[bid], axis=1)
+            radius = float(np.max(off + m.geom_rbound[vg] + m.geom_margin[vg]))
+            ct, ca = m.geom_contype, m.geom_conaffinity
+            meet = np.zeros(m.ngeom, dtype=bool)
+            for g in vg.tolist():
+                meet |= ((ct[g] & ca) != 0) | ((ct & ca[g]) != 0)
+            others = np.flatnonzero(~own & (meet | partner))
+        planes, spheres = [], []
+        for g in others.tolist():
+            margin = float(m.geom_margin[g])
+            if int(m.geom_type[g]) == _PLANE:
+                n = d.geom_xmat[g].reshape(3, 3)[:, 2]
+                planes.append([*n.tolist(), float(n @ d.geom_xpos[g]) + margin])
+            else:
+                spheres.append([*d.geom_xpos[g].tolist(), float(m.geom_rbound[g]) + margin])
+        gear = np.stack(
+            [np.linalg.norm(m.actuator_gear[:, :3], axis=1),
+             np.linalg.norm(m.actuator_gear[:, 3:6], axis=1)]
+        )  # fmt: skip
+        hi = np.abs(m.actuator_ctrlrange).max(axis=1)
+        limit = np.where(m.actuator_ctrllimited.astype(bool), hi, np.inf)
+        mass = float(m.body_subtreemass[bid])
+        if not (np.all(np.isfinite(gear)) and mass > 0.0):
+            return None
+        com = float(np.linalg.norm(d.subtree_com[bid] - d.xpos[bid]))
+        # the vehicle body's own smallest principal inertia bounds the whole vehicle's from below
+        # (adding the rest adds positive semidefinite terms)
+        inertia = float(m.body_inertia[bid].min())
+        if not inertia > 0.0:
+            return None
+        return cls(
+            radius,
+            np.array(planes, dtype=float).reshape(-1, 4),
+            np.array(spheres, dtype=float).reshape(-1, 4),
+            com,
+            mass,
+            inertia,
+            gear,
+            limit,
+            float(np.linalg.norm(m.opt.gravity)),
+            float(m.opt.timestep),
+        )
+
+    def out_of_reach(self, x, v, w, ctrl, act, xfrc, qfrc_rot) -> np.ndarray:
+        """Rows (n,) that no geom can touch within the step: positions ``x``, linear and
+        angular velocities ``v``, ``w`` (n, 3), the actuator inputs ``ctrl`` and states ``act``
+        (n, 4; None: no motor state) and the applied forces ``xfrc`` (n, 6) and rotor torques
+        ``qfrc_rot`` (n, 3) of the step."""
+        with np.errstate(all="ignore"):  # inf and NaN compare False: not out of reach
+            return self._clear(x, v, w, ctrl, act, xfrc, qfrc_rot)
+
+    def _clear(self, x, v, w, ctrl, act, xfrc, qfrc_rot) -> np.ndarray:
+        u = np.minimum(np.abs(ctrl), self.limit)
+        if act is not None:
+            u = np.maximum(u, np.abs(act))
+        force = np.linalg.norm(xfrc[:, :3], axis=1) + u @ self.gear[0]
+        torque = (
+            np.linalg.norm(xfrc[:, 3:], axis=1) + np.linalg.norm(qfrc_rot, axis=1)
+            + u @ self.gear[1]
+        )  # fmt: skip
+        spin = (w * w).sum(axis=1) + torque / self.inertia
+        acc = self.g + force / self.mass + spin * self.com
+        speed = np.sqrt((v * v).sum(axis=1))
+        reach = self.radius + CULL_SLACK_M + self.dt * (2.0 * speed + self.dt * acc)
+        clear = np.full(x.shape[0], np.inf)
+        if self.planes.shape[0]:
+            clear = np.minimum(clear, (x @ self.planes[:, :3].T - self.planes[:, 3]).min(axis=1))
+        if self.spheres.shape[0]:
+            dist = np.linalg.norm(x[:, None, :] - self.spheres[None, :, :3], axis=2)
+            clear = np.minimum(clear, (dist - self.spheres[:, 3]).min(axis=1))
+        return clear > reach
 
 
 def layout_key(plant: Plant) -> tuple:
@@ -140,8 +282,18 @@ class PlantBatch:
         m0 = p0.model
         n = len(self.plants)
         b = self.batch = Batch(m0, n, nthread, persistent=False)
-        if any(p.model is not m0 for p in self.plants):
+        callers = any(p.model is not m0 for p in self.plants)
+        if callers:
             b.set_models([p.model for p in self.plants])
+        # collision detection skipped where it cannot find a contact (ContactReach); on the
+        # batch's own model copy only (caller models are the vehicles' own, left untouched)
+        self.reach = None if callers or not CULL_CONTACTS else ContactReach.of(p0)
+        if self.reach is not None and m0.opt.disableflags & _NO_CONTACT:
+            self.reach = None  # the model has no contacts anyway
+        if self.reach is not None:
+            self.flags = b.expand("opt.disableflags")
+            self.base_flags = self.flags.copy()
+            self.culled = self.base_flags | _NO_CONTACT
         for k, p in enumerate(self.plants):
             mujoco.mj_getState(p.model, p.data, b.state[k], _STATE)
         # the rotor law as array code (vehicles with an air model write their own wrench)
@@ -187,6 +339,12 @@ class PlantBatch:
           kinds it counts now.
         """
         n_warned = len(warned)
+        if self.reach is not None:
+            far = self.reach.out_of_reach(
+                self.qpos[:, :3], self.qvel[:, :3], self.omega, self.ctrl, self.act,
+                self.xfrc, self.qfrc_rot,
+            )  # fmt: skip
+            self.flags[...] = np.where(far, self.culled, self.base_flags)
         self.batch.step(rows, 1, _ACC)
         if len(warned) == n_warned:
             return {}
@@ -226,4 +384,11 @@ class PlantBatch:
         p.gyro_torque = (t[0], t[1], t[2])
 
 
-__all__ = ["PHYSICS_THREADS", "PlantBatch", "RotorArrays", "layout_key"]
+__all__ = [
+    "CULL_CONTACTS",
+    "PHYSICS_THREADS",
+    "ContactReach",
+    "PlantBatch",
+    "RotorArrays",
+    "layout_key",
+]

@@ -551,3 +551,119 @@ def test_verdicts_over_seeds_batch_and_equal_batch_1_for_any_jobs(
     jobs2 = ["--out", str(tmp_path / "jobs2"), "--jobs", "2", "--batch", "20"]
     assert run_main([*args, *jobs2]) == code
     assert doc(tmp_path / "dflt") == doc(tmp_path / "one") == doc(tmp_path / "jobs2")
+
+
+def _reach_of(extra_world=None):
+    """A ContactReach of the shipped scene with the paper's vehicle (``plant.load_spec``), with
+    world geoms or bodies added by ``extra_world(spec)``."""
+    from types import SimpleNamespace
+
+    import mujoco
+
+    from quadmj.plant import compile_spec, load_spec, vehicle_body
+    from quadmj.plant_batch import ContactReach
+
+    spec = load_spec()
+    if extra_world is not None:
+        extra_world(spec)
+    m = compile_spec(spec)
+    d = mujoco.MjData(m)
+    bid = vehicle_body(m)
+    qa = int(m.jnt_qposadr[m.body_jntadr[bid]])
+    d.qpos[qa : qa + 3] = (0.0, 0.0, 3.0)
+    mujoco.mj_forward(m, d)
+    plant = SimpleNamespace(model=m, data=d, body_id=bid, qpos_adr=qa)
+    return ContactReach.of(plant), m
+
+
+def test_the_contact_reach_is_read_from_the_model():
+    """The vehicle's colliding geoms (the frame's collision box) bound its sphere; the floor
+    plane and any fixed obstacle are what it can touch; another moving body, or a body on a
+    joint inside the vehicle, means no culling at all."""
+    import mujoco
+
+    reach, m = _reach_of()
+    box = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "frame_collision")
+    assert reach.radius == pytest.approx(float(np.linalg.norm(m.geom_size[box])), rel=1e-12)
+    assert reach.planes.tolist() == [[0.0, 0.0, 1.0, 0.0]]
+    assert reach.spheres.shape == (0, 4)
+    assert reach.mass == pytest.approx(float(m.body_subtreemass[1]))
+
+    def obstacle(spec):
+        spec.worldbody.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.3, 0, 0], pos=[2.0, 0.0, 3.0], margin=0.01
+        )
+
+    reach, _ = _reach_of(obstacle)
+    assert reach.spheres.tolist() == [[2.0, 0.0, 3.0, pytest.approx(0.31)]]
+    # a visual-only geom (no contype, no conaffinity) is nothing to touch
+    reach, _ = _reach_of(
+        lambda s: s.worldbody.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_BOX, size=[1, 1, 1], contype=0, conaffinity=0
+        ),
+    )
+    assert reach.spheres.shape == (0, 4)
+
+    def payload(spec):
+        b = spec.worldbody.add_body(pos=[3.0, 0.0, 1.0])
+        b.add_freejoint()
+        b.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.1, 0, 0])
+
+    assert _reach_of(payload)[0] is None
+
+
+def test_a_row_is_out_of_reach_only_with_room_for_its_step():
+    """Out of reach needs the clearance to exceed the sphere, the slack and the step's motion
+    bound (speed, forces, spin); anything non-finite keeps the collision pass."""
+    from quadmj.plant_batch import CULL_SLACK_M
+
+    reach, _ = _reach_of()
+    r = reach.radius + CULL_SLACK_M
+    z = np.array([3.0, r + 1e-3, r - 1e-3, 0.5, 3.0, 3.0, np.nan, 3.0, -1.0, 3.0])
+    v = np.zeros((10, 3))
+    v[3, 2] = -100.0  # 0.2 m of motion bound in one millisecond at 0.5 m: too close
+    v[4, 2] = -2000.0  # 4 m: too close even at 3 m
+    w = np.zeros((10, 3))
+    w[7] = (np.inf, 0.0, 0.0)
+    x = np.column_stack([np.zeros(10), np.zeros(10), z])
+    ctrl = np.full((10, 4), 3.0)
+    xfrc = np.zeros((10, 6))
+    xfrc[5, 2] = -6e6  # a force that moves the vehicle metres within the step
+    xfrc[9, 2] = -3e3  # one that does not
+    far = reach.out_of_reach(x, v, w, ctrl, None, xfrc, np.zeros((10, 3)))
+    assert far.tolist() == [True, True, False, False, False, False, False, False, False, True]
+
+
+def test_culled_collision_changes_no_bit_and_is_used(monkeypatch):
+    """With the collision pass skipped where nothing is in reach, a batch is bit for bit the
+    batch that runs it every step (and the single runs, above), a dive into the ground
+    included; rows are culled while they fly and not near the ground."""
+    import quadmj.plant_batch as pbm
+
+    scs = [
+        _load("noise_mocap", ["seed=1"], 0.3),
+        _load("noise_mocap", ["initial.velocity=[0,0,-20]", "seed=2"], 0.3),
+        _load("noise_mocap", ["seed=3", "initial.position=[1,0,2]"], 0.3),
+    ]
+    culled = []
+    step = pbm.PlantBatch.step
+
+    def counting(self, rows, warned):
+        out = step(self, rows, warned)
+        if self.reach is not None:
+            culled.append((self.flags & pbm._NO_CONTACT != 0).copy())
+        return out
+
+    monkeypatch.setattr(pbm.PlantBatch, "step", counting)
+    on = run_batch(scs, batch=3, keep_episode=True, array_min=1)
+    monkeypatch.setattr(pbm, "CULL_CONTACTS", False)
+    n_on = len(culled)
+    off = run_batch(scs, batch=3, keep_episode=True, array_min=1)
+    assert len(culled) == n_on  # no reach without culling
+    for a, b in zip(on, off, strict=True):
+        _assert_same(a, b)
+    assert on[1].termination.value == "ground_contact"
+    flags = np.array(culled)
+    assert flags.shape == (300, 3)  # one group
+    assert flags[:, 0].all() and flags[:, 2].all()  # flying at 3 m and 2 m
+    assert flags[0, 1] and not flags[-1, 1]  # the dive: culled high up, not near the ground
