@@ -4,7 +4,8 @@ Each class here is the twin of one scalar law and follows it line by line: the s
 stays the single runs' path and the reference; tests/test_batch.py holds the two equal on
 recorded runs (bit for bit: the arithmetic is numpy's elementwise IEEE operations in the scalar
 code's order, and every transcendental function is :mod:`math`'s, mapped over the batch, since
-numpy's own ``tanh``/``sin``/``atan2``... differ from them in the last bit on some CPUs).
+numpy's own ``tanh``/``atan2``/``asin``... differ from them in the last bit on some CPUs; numpy's
+``cos`` and ``sin`` are used where they give math's bits on this machine, :func:`cos_sin`).
 
 * :class:`ArraySensors` - :class:`quadmj.sensors.SensorLayer` (noise, bias walk, rate, latency),
   each vehicle drawing from its own generator, seeded as ``simulate.episode_streams`` seeds it;
@@ -20,6 +21,7 @@ after ``Controller.start`` (the resets have one form: the scalar one).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -36,6 +38,54 @@ _TWO_PI = 2.0 * math.pi
 def mapped(fn: Callable[..., float], *xs: np.ndarray) -> np.ndarray:
     """``fn`` of each element (1-D arrays of one length), with the scalar function itself."""
     return np.fromiter(map(fn, *(x.tolist() for x in xs)), float, xs[0].shape[0])
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    nan = np.isnan(a)
+    return bool(np.array_equal(nan, np.isnan(b)) and np.array_equal(
+        a[~nan].view(np.int64), b[~nan].view(np.int64)
+    ))  # fmt: skip
+
+
+@functools.cache
+def numpy_trig_is_math() -> bool:
+    """True when numpy's float64 ``cos`` and ``sin`` give :mod:`math`'s bits here, checked once
+    on 60 000 arguments (signed zeros, subnormals, multiples of pi/4 and their neighbours, and
+    uniform draws up to 1e6 rad). numpy hands these two to the C library, as ``math`` does, on
+    the builds measured (its own vectorised loops serve ``tanh``, ``exp``, ``arctan2`` and
+    ``arcsin``, which differ); a build whose ``cos`` or ``sin`` differs anywhere on the probe
+    keeps ``math``'s functions mapped over the batch."""
+    rng = np.random.default_rng(20261220)
+    k = np.arange(-4000, 4001) * (math.pi / 4.0)
+    probe = np.concatenate([
+        [0.0, -0.0, 5e-324, -5e-324, 2.2e-308, 1e-300, 1e-10, 1e-5, math.nan, 1e10, 1e300],
+        k, np.nextafter(k, np.inf), np.nextafter(k, -np.inf),
+        rng.uniform(-4.0, 4.0, 20000), rng.uniform(-1e6, 1e6, 10000),
+        rng.normal(0.0, 1e-3, 6000),
+    ])  # fmt: skip
+    return _same_bits(np.cos(probe), mapped(math.cos, probe)) and _same_bits(
+        np.sin(probe), mapped(math.sin, probe)
+    )
+
+
+def cos_sin(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``math.cos`` and ``math.sin`` of each element, as :func:`mapped` gives them: numpy's own
+    where :func:`numpy_trig_is_math`; an infinite argument raises ``ValueError`` as ``math``
+    does (a NaN gives NaN in both)."""
+    if not numpy_trig_is_math():
+        return mapped(math.cos, x), mapped(math.sin, x)
+    if np.isinf(x).any():
+        raise ValueError("math domain error")
+    return np.cos(x), np.sin(x)
+
+
+def cos(x: np.ndarray) -> np.ndarray:
+    """``math.cos`` of each element (:func:`cos_sin`)."""
+    if not numpy_trig_is_math():
+        return mapped(math.cos, x)
+    if np.isinf(x).any():
+        raise ValueError("math domain error")
+    return np.cos(x)
 
 
 # --------------------------------------------------------------------------------------------
@@ -251,9 +301,10 @@ class ArrayEstimator:
         small = n2 < 1e-10
         a = np.sqrt(n2)
         half = 0.5 * a
+        cos_h, sin_h = cos_sin(half)
         with np.errstate(divide="ignore", invalid="ignore"):
-            c = np.where(small, 1.0 - 0.125 * n2, mapped(math.cos, half))
-            s = np.where(small, 0.5 - n2 / 48.0, mapped(math.sin, half) / a)
+            c = np.where(small, 1.0 - 0.125 * n2, cos_h)
+            s = np.where(small, 0.5 - n2 / 48.0, sin_h / a)
         dx, dy, dz = s * ux, s * uy, s * uz
         qw, qx, qy, qz = self.q[:, 0], self.q[:, 1], self.q[:, 2], self.q[:, 3]
         rw = qw * c - qx * dx - qy * dy - qz * dz
@@ -458,7 +509,7 @@ class ArrayHierarchicalBLF:
                 guard |= big
         n = np.sqrt(ux * ux + uy * uy + uz * uz)
         thrust = self.m * n
-        cp, sp = mapped(math.cos, psi_c), mapped(math.sin, psi_c)
+        cp, sp = cos_sin(psi_c)
         arg = np.clip((ux * sp - uy * cp) / n, -1.0, 1.0)
         phi_d, theta_d = mapped(math.asin, arg), mapped(math.atan2, ux * cp + uy * sp, uz)
         if self.cf2:
@@ -477,8 +528,8 @@ class ArrayHierarchicalBLF:
         e_phi = phi - phi_c
         e_theta = theta - theta_c
         e_psi = np.remainder(psi - psi_c + _PI, _TWO_PI) - _PI
-        cf, sf = mapped(math.cos, phi), mapped(math.sin, phi)
-        ct, tt = mapped(math.cos, theta), mapped(math.tan, theta)
+        cf, sf = cos_sin(phi)
+        ct, tt = cos(theta), mapped(math.tan, theta)
         a_p = phi_c_dot - self.k_phi * e_phi - sf * tt * qr - cf * tt * rr
         a_q = -self.k_theta * cf * e_theta + (sf / cf) * rr + theta_c_dot / cf
         a_r = (ct / cf) * (psi_c_dot - (sf / ct) * qr - self.k_psi * e_psi)

@@ -10,6 +10,7 @@ per-vehicle lockstep (a controller without an array form: the Lee baselines) equ
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 import numpy as np
@@ -667,3 +668,18 @@ def test_culled_collision_changes_no_bit_and_is_used(monkeypatch):
     assert flags.shape == (300, 3)  # one group
     assert flags[:, 0].all() and flags[:, 2].all()  # flying at 3 m and 2 m
     assert flags[0, 1] and not flags[-1, 1]  # the dive: culled high up, not near the ground
+
+
+def test_numpy_cos_and_sin_are_used_only_as_math_s_bits():
+    from quadmj import batch_laws as bl
+
+    rng = np.random.default_rng(5)
+    x = np.concatenate([rng.uniform(-7.0, 7.0, 5000), [0.0, -0.0, np.nan, 1e-320, 1e8]])
+    c, s = bl.cos_sin(x)
+    assert bl._same_bits(c, bl.mapped(math.cos, x)) and bl._same_bits(s, bl.mapped(math.sin, x))
+    assert bl._same_bits(bl.cos(x), c)
+    with pytest.raises(ValueError):  # math.cos(inf) raises: so must its array twin
+        bl.cos_sin(np.array([0.0, np.inf]))
+    with pytest.raises(ValueError):
+        bl.cos(np.array([-np.inf]))
+    assert not bl._same_bits(np.array([1.0]), np.array([np.nextafter(1.0, 2.0)]))
