@@ -26,7 +26,9 @@ the machine hits both sides of a ratio alike; medians and the min-max spread are
    ``mj_step`` of the same model for as many steps: controlled vehicle-steps per second (the run
    loops alone, and end to end with building and scoring) and their ratio to the bare step; and
    the memory per vehicle (peak RSS of a fresh process holding B runs of at most 1.2 s, minus
-   that of one run, over B - 1; the child's own VmHWM, see ``_peak_rss_kb``).
+   that of one run, over B - 1; the child's own VmHWM, see ``_peak_rss_kb``). The batch skips
+   MuJoCo's collision pass where no contact is in reach (``quadmj.plant_batch.ContactReach``),
+   the bare step does not: ``--no-cull`` measures the batch with the pass on every step.
 
 Nothing asserts on timings. ``--quick`` is a smoke run (1 s runs, few repeats).
 
@@ -34,6 +36,7 @@ Usage::
 
     python benchmarks/throughput.py [--quick] [--runs K] [--repeats R] [--out PATH]
     python benchmarks/throughput.py --batch-only [--batch-sizes 1 16 64] [--batch-duration 3]
+                                    [--no-cull]
 """
 
 from __future__ import annotations
@@ -169,9 +172,16 @@ def _peak_rss_kb(scenario: Path, n: int, duration: float) -> int:
     return int(out.stdout.split()[-1])
 
 
-def batched(scenario: Path, duration: float, sizes: list[int], repeats: int) -> dict[str, Any]:
-    """Measurement 5 (module doc): per B, interleaved with the bare step."""
+def batched(
+    scenario: Path, duration: float, sizes: list[int], repeats: int, cull: bool = True
+) -> dict[str, Any]:
+    """Measurement 5 (module doc): per B, interleaved with the bare step. ``cull=False``: the
+    batch runs MuJoCo's collision pass on every row and step, as the bare ``mj_step`` does
+    (``quadmj.plant_batch.CULL_CONTACTS``; the results are the same bit for bit)."""
+    import quadmj.plant_batch
     from quadmj.batch import run_batch
+
+    quadmj.plant_batch.CULL_CONTACTS = cull
 
     steps = round(duration / load_scenario(scenario).timestep)
     rows = []
@@ -233,6 +243,7 @@ def batched(scenario: Path, duration: float, sizes: list[int], repeats: int) -> 
         "bytes_per_vehicle": mem,
         "memory_duration_s": mem_s,
         "target_ratio": 0.5,
+        "collision_culling": cull,
         "load_average": os.getloadavg(),
     }
 
@@ -268,6 +279,11 @@ def main(argv: list[str] | None = None) -> int:
         "--batch-duration", type=float, default=None, help="batched run length [s] (default 3)"
     )
     p.add_argument("--batch-only", action="store_true", help="only the batched measurement (5)")
+    p.add_argument(
+        "--no-cull",
+        action="store_true",
+        help="batched: run MuJoCo's collision pass on every row and step, as the bare mj_step",
+    )
     args = p.parse_args(argv)
     sizes = args.batch_sizes or ([1, 4, 16] if args.quick else [1, 16, 64, 256, 1024])
     if any(b < 1 for b in sizes):
@@ -275,7 +291,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     bdur = args.batch_duration or (0.2 if args.quick else 3.0)
     if args.batch_only:
-        doc5 = batched(args.batch_scenario.resolve(), bdur, sizes, args.repeats or 2)
+        doc5 = batched(
+            args.batch_scenario.resolve(), bdur, sizes, args.repeats or 2, not args.no_cull
+        )
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"batched": doc5, "versions": versions()}, indent=1) + "\n")
         print(f"wrote {args.out}")
@@ -344,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
             "target_speedup": 1.8,
             "load_average": os.getloadavg(),
         }
-    doc["batched"] = batched(args.batch_scenario.resolve(), bdur, sizes, repeats)
+    doc["batched"] = batched(args.batch_scenario.resolve(), bdur, sizes, repeats, not args.no_cull)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=1) + "\n")
     o, s, c, t = doc["sweep_overhead"], doc["scaling_2_jobs"], doc["cli_startup"], doc["throughput"]

@@ -11,6 +11,13 @@ arithmetic is the same: checked bit for bit on qpos, qvel, act and sensordata af
 step, docs/performance.md). The batch is not ``persistent``: an ``MjData`` per thread serves
 every row, so a vehicle costs its state row, not a second ``MjData``.
 
+Rows that no geom can reach within the step skip MuJoCo's collision pass (``mjDSBL_CONTACT``
+per row, on the batch's own copy of the model; :class:`ContactReach` says when, from the
+model's geoms and the row's speed and forces). A collision pass that finds no contact adds
+nothing to the step, so the results are the same bit for bit. The pass costs about 1 us of the
+4.6 us of an ``mj_forward`` of the paper's vehicle, and a step runs five of them (RK4's four
+stages and the sensors' ``mj_forward``).
+
 :class:`RotorArrays` is the array twin of :meth:`quadmj.plant.Plant.set_controls` for vehicles
 without an air model (the rotor forces after the limits and the motor lag, the rotor
 gyroscopic torque), written line by line after the scalar form in its order of operations;
@@ -65,7 +72,10 @@ class ContactReach:
     when, for each of them, the clearance exceeds :data:`CULL_SLACK_M` plus a bound on how far
     the origin moves in the step (twice ``|v| dt``, plus ``dt**2`` times a bound on its
     acceleration from gravity, every actuator at its limit or its command, the applied force,
-    and the spin about the centre of mass). NaN or inf anywhere: not out of reach.
+    and the spin about the centre of mass). Only an ordinary state is culled (speed below 1 km/s,
+    spin below 1000 rad/s, the acceleration bounds below 1e4 m/s^2 and 1e5 rad/s^2, the
+    position within 1e8 m): MuJoCo resets a diverging state to ``qpos0``, where contacts may
+    matter. NaN or inf anywhere: not out of reach.
 
     :meth:`of` returns None where this cannot be shown from the model: another moving body,
     joints inside the vehicle, flexes, a model whose free-joint position is not the body
@@ -83,6 +93,11 @@ class ContactReach:
         self.limit = limit  # (4,) largest |input| the actuator accepts, inf: its command
         self.g = g
         self.dt = dt
+        self.reach0 = radius + CULL_SLACK_M
+        # every actuator at its limit, when all have one (force [N], torque [N m])
+        self.rotor_max = (
+            (float(limit @ gear[0]), float(limit @ gear[1])) if np.isfinite(limit).all() else None
+        )
 
     @classmethod
     def of(cls, plant: Plant) -> ContactReach | None:
@@ -163,25 +178,37 @@ class ContactReach:
             return self._clear(x, v, w, ctrl, act, xfrc, qfrc_rot)
 
     def _clear(self, x, v, w, ctrl, act, xfrc, qfrc_rot) -> np.ndarray:
-        u = np.minimum(np.abs(ctrl), self.limit)
-        if act is not None:
-            u = np.maximum(u, np.abs(act))
-        force = np.linalg.norm(xfrc[:, :3], axis=1) + u @ self.gear[0]
-        torque = (
-            np.linalg.norm(xfrc[:, 3:], axis=1) + np.linalg.norm(qfrc_rot, axis=1)
-            + u @ self.gear[1]
-        )  # fmt: skip
-        spin = (w * w).sum(axis=1) + torque / self.inertia
-        acc = self.g + force / self.mass + spin * self.com
-        speed = np.sqrt((v * v).sum(axis=1))
-        reach = self.radius + CULL_SLACK_M + self.dt * (2.0 * speed + self.dt * acc)
-        clear = np.full(x.shape[0], np.inf)
-        if self.planes.shape[0]:
-            clear = np.minimum(clear, (x @ self.planes[:, :3].T - self.planes[:, 3]).min(axis=1))
+        def sq(a):  # squared row norms
+            return np.einsum("ij,ij->i", a, a)
+
+        if self.rotor_max is not None and act is None:
+            rotor_f, rotor_t = self.rotor_max
+        else:
+            u = np.minimum(np.abs(ctrl), self.limit)
+            if act is not None:
+                u = np.maximum(u, np.abs(act))
+            rotor_f, rotor_t = u @ self.gear[0], u @ self.gear[1]
+        f = xfrc[:, :3]
+        t = xfrc[:, 3:]
+        force = np.sqrt(sq(f)) + rotor_f
+        alpha = (np.sqrt(sq(t)) + np.sqrt(sq(qfrc_rot)) + rotor_t) * (1.0 / self.inertia)
+        w2 = sq(w)
+        v2 = sq(v)
+        acc = self.g + force * (1.0 / self.mass) + (w2 + alpha) * self.com
+        reach = self.reach0 + self.dt * (2.0 * np.sqrt(v2) + self.dt * acc)
+        if self.planes.shape[0] == 1:
+            clear = x @ self.planes[0, :3] - self.planes[0, 3]
+        elif self.planes.shape[0]:
+            clear = (x @ self.planes[:, :3].T - self.planes[:, 3]).min(axis=1)
+        else:
+            clear = np.full(x.shape[0], np.inf)
         if self.spheres.shape[0]:
-            dist = np.linalg.norm(x[:, None, :] - self.spheres[None, :, :3], axis=2)
+            dist = np.sqrt(((x[:, None, :] - self.spheres[None, :, :3]) ** 2).sum(axis=2))
             clear = np.minimum(clear, (dist - self.spheres[:, 3]).min(axis=1))
-        return clear > reach
+        # an ordinary state only: nothing MuJoCo's checks could reset (to qpos0, maybe on
+        # the floor) within the step, whose contacts the reset state would need
+        calm = (v2 < 1e6) & (w2 < 1e6) & (acc < 1e4) & (alpha < 1e5) & (sq(x) < 1e16)
+        return (clear > reach) & calm
 
 
 def layout_key(plant: Plant) -> tuple:

@@ -615,24 +615,29 @@ def test_the_contact_reach_is_read_from_the_model():
 
 def test_a_row_is_out_of_reach_only_with_room_for_its_step():
     """Out of reach needs the clearance to exceed the sphere, the slack and the step's motion
-    bound (speed, forces, spin); anything non-finite keeps the collision pass."""
+    bound (speed, forces, spin), and an ordinary state (MuJoCo resets a diverging one to
+    qpos0, on the floor); anything non-finite keeps the collision pass."""
     from quadmj.plant_batch import CULL_SLACK_M
 
     reach, _ = _reach_of()
     r = reach.radius + CULL_SLACK_M
-    z = np.array([3.0, r + 1e-3, r - 1e-3, 0.5, 3.0, 3.0, np.nan, 3.0, -1.0, 3.0])
-    v = np.zeros((10, 3))
+    n = 12
+    z = np.array([3.0, r + 1e-3, r - 1e-3, 0.5, 3.0, 3.0, np.nan, 3.0, -1.0, 3.0, 3.0, 3.0])
+    v = np.zeros((n, 3))
     v[3, 2] = -100.0  # 0.2 m of motion bound in one millisecond at 0.5 m: too close
-    v[4, 2] = -2000.0  # 4 m: too close even at 3 m
-    w = np.zeros((10, 3))
+    v[4, 2] = -2000.0  # far from ordinary
+    w = np.zeros((n, 3))
     w[7] = (np.inf, 0.0, 0.0)
-    x = np.column_stack([np.zeros(10), np.zeros(10), z])
-    ctrl = np.full((10, 4), 3.0)
-    xfrc = np.zeros((10, 6))
+    w[10] = (0.0, 2000.0, 0.0)  # a spin MuJoCo may soon reset
+    x = np.column_stack([np.zeros(n), np.zeros(n), z])
+    ctrl = np.full((n, 4), 3.0)
+    xfrc = np.zeros((n, 6))
     xfrc[5, 2] = -6e6  # a force that moves the vehicle metres within the step
     xfrc[9, 2] = -3e3  # one that does not
-    far = reach.out_of_reach(x, v, w, ctrl, None, xfrc, np.zeros((10, 3)))
-    assert far.tolist() == [True, True, False, False, False, False, False, False, False, True]
+    xfrc[11, 5] = 1e9  # a torque: no motion of the origin here (CoM at it), but not ordinary
+    far = reach.out_of_reach(x, v, w, ctrl, None, xfrc, np.zeros((n, 3)))
+    assert far.tolist() == [True, True, False, False, False, False, False, False, False, True,
+                            False, False]  # fmt: skip
 
 
 def test_culled_collision_changes_no_bit_and_is_used(monkeypatch):
