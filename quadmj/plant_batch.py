@@ -31,6 +31,7 @@ vehicle stops, so that the plant ends where its single run would).
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 
 import mujoco
@@ -78,8 +79,10 @@ class ContactReach:
     matter. NaN or inf anywhere: not out of reach.
 
     :meth:`of` returns None where this cannot be shown from the model: another moving body,
-    joints inside the vehicle, flexes, a model whose free-joint position is not the body
-    origin, or an actuator without a bound.
+    joints inside the vehicle, flexes or mocap bodies, or a model whose free-joint position is
+    not the body origin. An actuator without a control range is bounded by its command.
+    :meth:`rows` gives one reach over rows of different models (their own masses, inertias
+    and limits; the same obstacles).
     """
 
     def __init__(self, radius, planes, spheres, com, mass, inertia, gear, limit, g, dt) -> None:
@@ -89,14 +92,48 @@ class ContactReach:
         self.com = com  # distance from the body origin to the centre of mass [m]
         self.mass = mass
         self.inertia = inertia  # smallest principal inertia [kg m^2]
-        self.gear = gear  # (4,) |force| and |torque| per unit actuator input [N, N m]
+        self.gear = gear  # (2, 4) |force| and |torque| per unit actuator input [N, N m]
         self.limit = limit  # (4,) largest |input| the actuator accepts, inf: its command
         self.g = g
         self.dt = dt
         self.reach0 = radius + CULL_SLACK_M
-        # every actuator at its limit, when all have one (force [N], torque [N m])
+        # every actuator at its limit, when all have one (force [N], torque [N m]); with
+        # per-row values (rows), gear is (n, 2, 4) and limit (n, 4)
+        g0, g1 = gear[..., 0, :], gear[..., 1, :]
+        self.gear0, self.gear1 = g0, g1
         self.rotor_max = (
-            (float(limit @ gear[0]), float(limit @ gear[1])) if np.isfinite(limit).all() else None
+            ((limit * g0).sum(axis=-1), (limit * g1).sum(axis=-1))
+            if np.isfinite(limit).all()
+            else None
+        )
+
+    @classmethod
+    def rows(cls, reaches: Sequence[ContactReach | None], index: np.ndarray) -> ContactReach | None:
+        """One reach over rows of different models: row k's is ``reaches[index[k]]``. None if
+        any is None, or their obstacles or time steps differ."""
+        if not reaches or any(r is None for r in reaches):
+            return None
+        rs = [r for r in reaches if r is not None]
+        r0 = rs[0]
+        for r in rs[1:]:
+            same = np.array_equal(r.planes, r0.planes) and np.array_equal(r.spheres, r0.spheres)
+            if not (same and r.dt == r0.dt):
+                return None
+
+        def col(name: str) -> np.ndarray:
+            return np.array([getattr(r, name) for r in rs], dtype=float)[index]
+
+        return cls(
+            col("radius"),
+            r0.planes,
+            r0.spheres,
+            col("com"),
+            col("mass"),
+            col("inertia"),
+            col("gear"),
+            col("limit"),
+            col("g"),
+            r0.dt,
         )
 
     @classmethod
@@ -187,7 +224,7 @@ class ContactReach:
             u = np.minimum(np.abs(ctrl), self.limit)
             if act is not None:
                 u = np.maximum(u, np.abs(act))
-            rotor_f, rotor_t = u @ self.gear[0], u @ self.gear[1]
+            rotor_f, rotor_t = (u * self.gear0).sum(axis=1), (u * self.gear1).sum(axis=1)
         f = xfrc[:, :3]
         t = xfrc[:, 3:]
         force = np.sqrt(sq(f)) + rotor_f
@@ -309,15 +346,31 @@ class PlantBatch:
         m0 = p0.model
         n = len(self.plants)
         b = self.batch = Batch(m0, n, nthread, persistent=False)
-        callers = any(p.model is not m0 for p in self.plants)
-        if callers:
-            b.set_models([p.model for p in self.plants])
-        # collision detection skipped where it cannot find a contact (ContactReach); on the
-        # batch's own model copy only (caller models are the vehicles' own, left untouched)
-        self.reach = None if callers or not CULL_CONTACTS else ContactReach.of(p0)
-        if self.reach is not None and m0.opt.disableflags & _NO_CONTACT:
-            self.reach = None  # the model has no contacts anyway
-        if self.reach is not None:
+        # collision detection skipped where it cannot find a contact (ContactReach), on models
+        # the batch owns: its own copy (per-row flags), or private copies of its vehicles'
+        # models when they differ (flags per distinct model, for all its rows at once); the
+        # vehicles' own models are never touched
+        first: dict[int, int] = {}
+        for p in self.plants:
+            first.setdefault(id(p.model), len(first))
+        index = np.array([first[id(p.model)] for p in self.plants], dtype=np.int64)
+        distinct = list({id(p.model): p for p in self.plants}.values())
+        self.reach = None
+        self.models: list[mujoco.MjModel] | None = None
+        if CULL_CONTACTS:
+            reaches = [ContactReach.of(p) for p in distinct]
+            if all(not (p.model.opt.disableflags & _NO_CONTACT) for p in distinct):
+                self.reach = reaches[0] if len(distinct) == 1 else ContactReach.rows(reaches, index)
+        if len(distinct) > 1:
+            if self.reach is not None:
+                self.models = [copy.copy(p.model) for p in distinct]
+                b.set_models([self.models[j] for j in index.tolist()])
+                self.group = index
+                self.base = [int(mm.opt.disableflags) for mm in self.models]
+                self.culled_now = np.zeros(len(distinct), dtype=bool)
+            else:
+                b.set_models([p.model for p in self.plants])
+        elif self.reach is not None:
             self.flags = b.expand("opt.disableflags")
             self.base_flags = self.flags.copy()
             self.culled = self.base_flags | _NO_CONTACT
@@ -371,7 +424,15 @@ class PlantBatch:
                 self.qpos[:, :3], self.qvel[:, :3], self.omega, self.ctrl, self.act,
                 self.xfrc, self.qfrc_rot,
             )  # fmt: skip
-            self.flags[...] = np.where(far, self.culled, self.base_flags)
+            if self.models is None:
+                self.flags[...] = np.where(far, self.culled, self.base_flags)
+            else:  # a model's rows share its flags: culled when all of them are out of reach
+                blocked = np.bincount(self.group, weights=~far, minlength=len(self.models))
+                want = blocked == 0.0
+                for j in np.flatnonzero(want != self.culled_now).tolist():
+                    flags = self.base[j] | _NO_CONTACT if want[j] else self.base[j]
+                    self.models[j].opt.disableflags = flags
+                self.culled_now = want
         self.batch.step(rows, 1, _ACC)
         if len(warned) == n_warned:
             return {}

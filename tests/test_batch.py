@@ -688,3 +688,37 @@ def test_numpy_cos_and_sin_are_used_only_as_math_s_bits():
     with pytest.raises(ValueError):
         bl.cos(np.array([-np.inf]))
     assert not bl._same_bits(np.array([1.0]), np.array([np.nextafter(1.0, 2.0)]))
+
+
+def test_culling_on_the_vehicles_models_changes_no_bit_and_leaves_them_alone(monkeypatch):
+    """Vehicles with their own models (another mass) run on private copies of them, whose
+    collision pass is skipped when all rows of a model are out of reach: bit for bit the
+    unculled batch, and the vehicles' own models keep their flags."""
+    import quadmj.plant_batch as pbm
+
+    scs = [
+        _load("noise_mocap", ["seed=1", "plant.mass_scale=1.1"], 0.3),
+        _load("noise_mocap", ["seed=2", "plant.mass_scale=1.1", "initial.velocity=[0,0,-20]"], 0.3),
+        _load("noise_mocap", ["seed=3", "plant.mass_scale=0.9"], 0.3),
+        _load("noise_mocap", ["seed=4"], 0.3),
+    ]
+    seen = []
+    step = pbm.PlantBatch.step
+
+    def recording(self, rows, warned):
+        out = step(self, rows, warned)
+        if self.models is not None:
+            seen.append((self.culled_now.copy(), [p.model.opt.disableflags for p in self.plants]))
+        return out
+
+    monkeypatch.setattr(pbm.PlantBatch, "step", recording)
+    on = run_batch(scs, batch=4, keep_episode=True, array_min=1)
+    monkeypatch.setattr(pbm, "CULL_CONTACTS", False)
+    off = run_batch(scs, batch=4, keep_episode=True, array_min=1)
+    for a, b in zip(on, off, strict=True):
+        _assert_same(a, b)
+    assert on[1].termination.value == "ground_contact"
+    assert seen and all(flags == [0] * len(flags) for _, flags in seen)
+    culled = np.array([c for c, _ in seen])
+    assert culled.any(axis=0).all()  # every model was culled at some step
+    assert not culled[-1].all()  # not the diving vehicle's model near the ground
