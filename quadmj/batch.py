@@ -469,7 +469,7 @@ def _array_lockstep(
         phys.sync(b, forces[b], gyro[b])
         active[b] = False
 
-    with mujoco_warnings() as warned, np.errstate(all="ignore"), _no_cyclic_gc():
+    with mujoco_warnings() as warned, np.errstate(all="ignore"), _no_cyclic_gc(), phys:
         for i in range(n_steps):
             t = i * dt
             Vl = phys.qvel()
@@ -641,6 +641,17 @@ class _Physics:
     def sync(self, b: int, forces: np.ndarray, gyro: np.ndarray) -> None:
         part, row = self.where[b]
         self.parts[part][1].sync(row, forces, gyro)
+
+    def restore(self) -> None:
+        """Every vehicle's own model as it came (``PlantBatch.restore``)."""
+        for _, pb in self.parts:
+            pb.restore()
+
+    def __enter__(self) -> _Physics:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.restore()  # also when the loop raises: the models may serve later runs
 
 
 def _sig(v: _Vehicle, dt: float) -> tuple:

@@ -31,7 +31,6 @@ vehicle stops, so that the plant ends where its single run would).
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Sequence
 
 import mujoco
@@ -346,10 +345,11 @@ class PlantBatch:
         m0 = p0.model
         n = len(self.plants)
         b = self.batch = Batch(m0, n, nthread, persistent=False)
-        # collision detection skipped where it cannot find a contact (ContactReach), on models
-        # the batch owns: its own copy (per-row flags), or private copies of its vehicles'
-        # models when they differ (flags per distinct model, for all its rows at once); the
-        # vehicles' own models are never touched
+        # collision detection skipped where it cannot find a contact (ContactReach): per row
+        # on the batch's own copy of the model, or, when the vehicles run on their own models
+        # (set_models), per distinct model for all its rows at once, on those models (a copy
+        # each would double their memory: the scene's textures make one 5 MB); their flags are
+        # restored whenever a plant is synced and at the end (restore)
         first: dict[int, int] = {}
         for p in self.plants:
             first.setdefault(id(p.model), len(first))
@@ -362,14 +362,12 @@ class PlantBatch:
             if all(not (p.model.opt.disableflags & _NO_CONTACT) for p in distinct):
                 self.reach = reaches[0] if len(distinct) == 1 else ContactReach.rows(reaches, index)
         if len(distinct) > 1:
+            b.set_models([p.model for p in self.plants])
             if self.reach is not None:
-                self.models = [copy.copy(p.model) for p in distinct]
-                b.set_models([self.models[j] for j in index.tolist()])
+                self.models = [p.model for p in distinct]
                 self.group = index
                 self.base = [int(mm.opt.disableflags) for mm in self.models]
                 self.culled_now = np.zeros(len(distinct), dtype=bool)
-            else:
-                b.set_models([p.model for p in self.plants])
         elif self.reach is not None:
             self.flags = b.expand("opt.disableflags")
             self.base_flags = self.flags.copy()
@@ -452,6 +450,13 @@ class PlantBatch:
             j += int(per[k])
         return out
 
+    def restore(self) -> None:
+        """The vehicles' own models with the flags they came with (after culling on them)."""
+        if self.models is not None:
+            for mm, flags in zip(self.models, self.base, strict=True):
+                mm.opt.disableflags = flags
+            self.culled_now[:] = False
+
     def set_disturbance(self, k: int, force: Sequence[float], torque: Sequence[float]) -> None:
         """``Plant.set_disturbance`` of row k."""
         x = self.xfrc[k]
@@ -463,6 +468,10 @@ class PlantBatch:
         dropped: the step that led here has reported its own), and its plant's ``forces`` and
         ``gyro_torque`` of the last command."""
         p = self.plants[k]
+        if self.models is not None:  # its model as it was (its contacts are read next)
+            j = int(self.group[k])
+            self.models[j].opt.disableflags = self.base[j]
+            self.culled_now[j] = False
         self.batch.get_data(k, p.data)
         with mujoco_warnings():
             mujoco.mj_forward(p.model, p.data)

@@ -691,9 +691,10 @@ def test_numpy_cos_and_sin_are_used_only_as_math_s_bits():
 
 
 def test_culling_on_the_vehicles_models_changes_no_bit_and_leaves_them_alone(monkeypatch):
-    """Vehicles with their own models (another mass) run on private copies of them, whose
-    collision pass is skipped when all rows of a model are out of reach: bit for bit the
-    unculled batch, and the vehicles' own models keep their flags."""
+    """Vehicles with their own models (another mass) have the collision pass of a model
+    skipped when all its rows are out of reach: bit for bit the unculled batch; a plant synced
+    (to read its contacts) sees its model's own flags, and every model gets them back at the
+    end, also when the loop raises."""
     import quadmj.plant_batch as pbm
 
     scs = [
@@ -708,17 +709,43 @@ def test_culling_on_the_vehicles_models_changes_no_bit_and_leaves_them_alone(mon
     def recording(self, rows, warned):
         out = step(self, rows, warned)
         if self.models is not None:
-            seen.append((self.culled_now.copy(), [p.model.opt.disableflags for p in self.plants]))
+            seen.append(self.culled_now.copy())
+        return out
+
+    sync = pbm.PlantBatch.sync
+    synced = []
+
+    def syncing(self, k, forces, tau):
+        out = sync(self, k, forces, tau)
+        synced.append(self.plants[k].model.opt.disableflags)  # as its mj_forward saw it
         return out
 
     monkeypatch.setattr(pbm.PlantBatch, "step", recording)
     on = run_batch(scs, batch=4, keep_episode=True, array_min=1)
+    culled = np.array(seen)
+    assert culled.any(axis=0).all()  # every model was culled at some step
+    assert not culled[-1].all()  # not the diving vehicle's model near the ground
+    monkeypatch.setattr(pbm.PlantBatch, "sync", syncing)
     monkeypatch.setattr(pbm, "CULL_CONTACTS", False)
     off = run_batch(scs, batch=4, keep_episode=True, array_min=1)
     for a, b in zip(on, off, strict=True):
         _assert_same(a, b)
     assert on[1].termination.value == "ground_contact"
-    assert seen and all(flags == [0] * len(flags) for _, flags in seen)
-    culled = np.array([c for c, _ in seen])
-    assert culled.any(axis=0).all()  # every model was culled at some step
-    assert not culled[-1].all()  # not the diving vehicle's model near the ground
+    # the models as they came, after the batch and whenever a plant was synced
+    monkeypatch.setattr(pbm, "CULL_CONTACTS", True)
+    run_batch(scs, batch=4, keep_episode=True, array_min=1)
+    assert synced and set(synced) == {0}
+
+    models = []
+    physics_step = pbm.PlantBatch.step
+
+    def failing(self, rows, warned):
+        out = physics_step(self, rows, warned)
+        models.extend(p.model for p in self.plants)
+        if self.models is not None and self.culled_now.any():
+            raise RuntimeError("a fault inside the loop")
+        return out
+
+    monkeypatch.setattr(pbm.PlantBatch, "step", failing)
+    run_batch(scs, batch=4, keep_episode=True, array_min=1)  # falls back to single runs
+    assert models and {m.opt.disableflags for m in models} == {0}
