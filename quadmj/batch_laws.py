@@ -68,24 +68,27 @@ def numpy_trig_is_math() -> bool:
     )
 
 
-def cos_sin(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``math.cos`` and ``math.sin`` of each element, as :func:`mapped` gives them: numpy's own
-    where :func:`numpy_trig_is_math`; an infinite argument raises ``ValueError`` as ``math``
-    does (a NaN gives NaN in both)."""
+def _numpy_trig(x: np.ndarray) -> bool:
+    """Whether numpy's ``cos``/``sin`` serve ``x`` (:func:`numpy_trig_is_math`); an infinite
+    argument raises ``ValueError`` as ``math`` does (a NaN gives NaN in both)."""
     if not numpy_trig_is_math():
-        return mapped(math.cos, x), mapped(math.sin, x)
+        return False
     if np.isinf(x).any():
         raise ValueError("math domain error")
-    return np.cos(x), np.sin(x)
+    return True
+
+
+def cos_sin(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``math.cos`` and ``math.sin`` of each element, as :func:`mapped` gives them: numpy's own
+    where they give the same bits (:func:`_numpy_trig`)."""
+    if _numpy_trig(x):
+        return np.cos(x), np.sin(x)
+    return mapped(math.cos, x), mapped(math.sin, x)
 
 
 def cos(x: np.ndarray) -> np.ndarray:
     """``math.cos`` of each element (:func:`cos_sin`)."""
-    if not numpy_trig_is_math():
-        return mapped(math.cos, x)
-    if np.isinf(x).any():
-        raise ValueError("math domain error")
-    return np.cos(x)
+    return np.cos(x) if _numpy_trig(x) else mapped(math.cos, x)
 
 
 # --------------------------------------------------------------------------------------------

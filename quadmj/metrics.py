@@ -564,7 +564,7 @@ ONLINE_SERIES: frozenset[str] = frozenset(
 """Every series :meth:`OnlineMetrics.add` reads (those it finds; the optional ones may be
 absent). A run whose only sink is its online metrics computes no other derived series
 (``quadmj.simulate``: the controller's other derived signals, e.g. the BLF's Lyapunov
-functions, are left out); tests/test_metrics.py holds the metrics of such a run equal to
+functions, are left out); tests/test_streaming.py holds the metrics of such a run equal to
 those of the full series."""
 
 

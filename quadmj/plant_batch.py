@@ -11,9 +11,10 @@ arithmetic is the same: checked bit for bit on qpos, qvel, act and sensordata af
 step, docs/performance.md). The batch is not ``persistent``: an ``MjData`` per thread serves
 every row, so a vehicle costs its state row, not a second ``MjData``.
 
-Rows that no geom can reach within the step skip MuJoCo's collision pass (``mjDSBL_CONTACT``
-per row, on the batch's own copy of the model; :class:`ContactReach` says when, from the
-model's geoms and the row's speed and forces). A collision pass that finds no contact adds
+Rows that no geom can reach within the step skip MuJoCo's collision pass (``mjDSBL_CONTACT``:
+per row on the batch's own copy of the model, or per distinct model on the vehicles' own
+models when they differ, restored after; :class:`ContactReach` says when, from the model's
+geoms and the row's speed and forces). A collision pass that finds no contact adds
 nothing to the step, so the results are the same bit for bit. The pass costs about 1 us of the
 4.6 us of an ``mj_forward`` of the paper's vehicle, and a step runs five of them (RK4's four
 stages and the sensors' ``mj_forward``).
@@ -350,11 +351,12 @@ class PlantBatch:
         # (set_models), per distinct model for all its rows at once, on those models (a copy
         # each would double their memory: the scene's textures make one 5 MB); their flags are
         # restored whenever a plant is synced and at the end (restore)
-        first: dict[int, int] = {}
+        first: dict[int, int] = {}  # model -> its place among the distinct models
+        distinct: list[Plant] = []  # the first plant of each distinct model
         for p in self.plants:
-            first.setdefault(id(p.model), len(first))
+            if first.setdefault(id(p.model), len(first)) == len(distinct):
+                distinct.append(p)
         index = np.array([first[id(p.model)] for p in self.plants], dtype=np.int64)
-        distinct = list({id(p.model): p for p in self.plants}.values())
         self.reach = None
         self.models: list[mujoco.MjModel] | None = None
         if CULL_CONTACTS:

@@ -887,19 +887,14 @@ def _chunk_series(
     return s
 
 
-_TAKES_NAMES: dict[type[Controller], bool] = {}
-
-
-def _takes_names(cls: type[Controller]) -> bool:
-    """Whether a controller class's ``derive_signals`` takes the keyword ``names`` (cached)."""
-    known = _TAKES_NAMES.get(cls)
-    if known is None:
-        try:
-            known = "names" in inspect.signature(cls.derive_signals).parameters
-        except (TypeError, ValueError):
-            known = False
-        _TAKES_NAMES[cls] = known
-    return known
+@functools.cache
+def _takes_names(derive_signals: Callable[..., Any]) -> bool:
+    """Whether a controller class's ``derive_signals`` takes the keyword ``names`` (cached per
+    implementation)."""
+    try:
+        return "names" in inspect.signature(derive_signals).parameters
+    except (TypeError, ValueError):
+        return False
 
 
 def _derived_signals(
@@ -919,7 +914,7 @@ def _derived_signals(
     wanted = ctrl.derived_signals if names is None else names
 
     def derive(signals: Mapping[str, np.ndarray]) -> Mapping[str, np.ndarray]:
-        if names is not None and _takes_names(type(ctrl)):
+        if names is not None and _takes_names(type(ctrl).derive_signals):
             return ctrl.derive_signals(signals, names=names)  # type: ignore[call-arg]
         return ctrl.derive_signals(signals)
 
